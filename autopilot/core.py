@@ -61,7 +61,7 @@ class ControlCore:
         self.curve = ThrustCurve(thr.curve, thr.pwm)
         n = thr.count
         self.T = thr.effectiveness_matrix()
-        self.allocator = Allocator(self.T, np.full(n, self.curve.f_min_n), np.full(n, self.curve.f_max_n))
+        self.allocator = self._build_allocator(np.full(n, self.curve.f_min_n), np.full(n, self.curve.f_max_n))
         self.neutral_pwm: tuple[int, ...] = tuple(round(thr.pwm.neutral_us) for _ in range(n))
         self.pwm_min_us = float(thr.pwm.min_us)
         self.pwm_max_us = float(thr.pwm.max_us)
@@ -88,8 +88,40 @@ class ControlCore:
         self.controller = make_controller(name, self.vehicle.autopilot, self._held)
 
     def set_pwm_limits(self, min_us: float, max_us: float) -> None:
-        self.pwm_min_us = float(min_us)
-        self.pwm_max_us = float(max_us)
+        """Narrow the PWM range (MOT_PWM_MIN/MAX) and give the allocator the thrust it leaves.
+
+        Each thruster's limits are the thrust curve at the range's ends, f_i ∈ [f(min_us),
+        f(max_us)] on the propeller's own axis, swapped and negated for a reversed thruster
+        (``direction`` −1, read now: set it first). Allocating within them is what keeps τ's
+        direction (paper eq. 7) and makes ``tau_achieved`` and ``saturated`` (the controllers'
+        anti-windup) the truth; clamping PWM afterwards instead would cut each thruster
+        alone, the achieved wrench turning away from the demand unseen. The PWM clamp in
+        :meth:`thrust_to_pwm` is then only a guard against rounding. A range wider than the
+        curve's own gains nothing (the curve saturates there).
+
+        Raises ValueError, changing nothing, unless min_us < neutral − dead band and max_us >
+        neutral + dead band: the allocator needs f_min < 0 < f_max for every thruster.
+        """
+        lo, hi = float(min_us), float(max_us)
+        c = self.curve
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ValueError(f"PWM limits must be finite, got {min_us!r}, {max_us!r}")
+        if not (lo < c.neutral_us - c.deadband_us and hi > c.neutral_us + c.deadband_us):
+            raise ValueError(
+                f"PWM range {lo:g}-{hi:g} us must straddle neutral {c.neutral_us:g} us "
+                f"± dead band {c.deadband_us:g} us"
+            )
+        f_rev_n, f_fwd_n = (float(f) for f in c.thrust_n(np.array((lo, hi))))  # f_rev < 0 < f_fwd
+        reversed_ = self.direction < 0.0
+        f_min_n = np.where(reversed_, -f_fwd_n, f_rev_n)
+        f_max_n = np.where(reversed_, -f_rev_n, f_fwd_n)
+        self.allocator = self._build_allocator(f_min_n, f_max_n)
+        self.pwm_min_us = lo
+        self.pwm_max_us = hi
+
+    def _build_allocator(self, f_min_n: np.ndarray, f_max_n: np.ndarray) -> Allocator:
+        """The allocator for per-thruster thrust limits (N); the one place it is constructed."""
+        return Allocator(self.T, f_min_n, f_max_n)
 
     # -- the step ----------------------------------------------------------------------------
 

@@ -114,6 +114,7 @@ class Vehicle:
         self._pilot: PilotDemand = neutral_demand(mode)
         self._motor_test: MotorTestRun | None = None
         self._max_wrench = _max_wrench(self.core)
+        self._max_wrench_of = self.core.allocator  # the allocator (thrust limits) it was computed for
         self._speed_m_s: float | None = None
         self._reached: list[int] = []
         self._queued_guided: Setpoint | None = None
@@ -333,6 +334,10 @@ class Vehicle:
         w = self._pilot.wrench
         if not any(w):
             return None
+        if self._max_wrench_of is not self.core.allocator:
+            # new thrust limits (MOT_PWM_MIN/MAX): full stick stays the authority there is
+            self._max_wrench = _max_wrench(self.core)
+            self._max_wrench_of = self.core.allocator
         held = self.core.held_axes
         # the pilot drives only the axes the controller does not hold (x, y override POSHOLD)
         mask = [not held[i] or (i < 2 and self.mode == Mode.POSHOLD) for i in range(6)]
