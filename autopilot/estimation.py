@@ -40,6 +40,11 @@ Three independent parts, all plain-float arithmetic (numpy on 3-vectors costs mo
   accelerometer noise (≈ 0.08 m/s² per sample) exceeds the random acceleration (≈ 0.03 m/s² per
   sample) for which the 2 Hz constant-velocity filter is the optimal Kalman filter, so feeding it
   in would add noise, and it would bring a bias (≈ 0.06 m/s²) to estimate and tilt coupling.
+  With ``depth_accel_hz`` > 0 it is used all the same (``_VerticalFilter``: a third-order
+  complementary filter that estimates that bias, chosen for its lag in closed loop, see
+  docs/tuning.md), as a discrete observer with gains for the time between pressure samples.
+  Depth is invalid without a pressure sample for ``max_dt_s``, and when the filter's state is
+  not finite (it restarts from the next pressure sample).
 
 - **Position** — x, y from position fixes through the same α-β filter per axis (ω_n = 2π ·
   ``POSITION_FILTER_HZ``), extrapolated with ẋ, ẏ between fixes; without a fix for
@@ -94,7 +99,8 @@ class StateEstimate:
     position_valid: bool
     """x, y, ẋ, ẏ are meaningful only when True (a fix within ``position_timeout_s``)."""
     depth_valid: bool
-    """False until the surface pressure is calibrated, and while pressure samples are missing."""
+    """False until the surface pressure is calibrated, while pressure samples are missing (none
+    for ``max_dt_s``), and from a non-finite filter state until the next pressure sample."""
     attitude_valid: bool = True
     """False until the first usable accelerometer sample (and after a gap until the next one)."""
 
@@ -143,19 +149,43 @@ class _TrackingFilter:
         """Position and rate now, extrapolated at most ``reset_after_s`` past the last measurement."""
         return self.x + self.v * min(self.age_s, self.reset_after_s), self.v
 
+    def finite(self) -> bool:
+        return math.isfinite(self.x) and math.isfinite(self.v)
+
 
 class _VerticalFilter:
     """Depth and vertical rate from pressure, aided by the accelerometer (third-order complementary).
 
     The IMU's vertical acceleration a = (R_b^n f)_z + g predicts ż and z between pressure
-    samples; the pressure corrects them, and a bias b of that acceleration is estimated:
+    samples; the pressure corrects them, and a bias b of that acceleration is estimated. The
+    design is the continuous-time observer
 
         ẑ' = ŵ + k₁ r,   ŵ' = a − b̂ + k₂ r,   b̂' = −k₃ r,   r = z_p − ẑ,
-        k₁ = 3ω, k₂ = 3ω², k₃ = ω³   (all error poles at −ω).
+        k₁ = 3ω, k₂ = 3ω², k₃ = ω³   (all error poles at −ω),
+
+    but pressure is a sample every T (50 ms to 0.5 s), not a signal, so it is implemented as
+    the discrete observer whose gains are computed for the T since the last pressure sample.
+    Between samples the accelerometer integrates x̂, ŵ exactly (constant a per IMU period),
+    so the estimation error e = (z̃, w̃, b̃) goes over T by F(T) = [[1, T, −T²/2], [0, 1, −T],
+    [0, 0, 1]]; the correction at the sample, with p = e^(−ωT),
+
+        ẑ += (1 − p³) r,   ŵ += 1.5 (1 − p)² (1 + p) / T · r,   b̂ −= (1 − p)³ / T² · r,
+
+    makes the error map (I − L H) F(T) have its three eigenvalues at p (the critically damped
+    α-β-γ, or fading-memory, filter: α = 1 − p³, β = 1.5 (1 − p)² (1 + p), γ = ½ (1 − p)³),
+    i.e. exactly where sampling the continuous design's poles at −ω puts them. So |p| < 1 for
+    every T > 0 and every ω: stable at any pressure rate and bandwidth, and for T → ∞ it
+    tends to dead-beat. For ωT → 0 the gains tend to k₁T, k₂T, k₃T, the forward-Euler gains
+    used before, which diverged once ωT was no longer small (pressure at ≤ 6.7 Hz with
+    ω = 2π · 0.6, or ω = 2π · 2 at 20 Hz). (An exact discretisation of the continuous
+    closed loop would need the pressure between samples; holding the last one would lag the
+    depth by T/2.)
 
     Unlike differentiating depth alone, a push shows in ż at once (the accelerometer feels
     it), so the controller sees it a few samples earlier; the price is the accelerometer's
-    noise in ż, which the pressure loop bounds.
+    noise in ż, which the pressure loop bounds. Measured (tests/test_vertical_filter.py, the
+    sensors of tests/test_estimation.py, 20 Hz, 0.6 Hz, 60 s at rest): ż noise σ = 0.79–0.89
+    cm/s over three seeds (0.80–0.89 with the forward-Euler gains), depth σ ≈ 1.3 mm.
     """
 
     __slots__ = ("age_s", "b", "initialised", "omega", "reset_after_s", "v", "x")
@@ -184,15 +214,19 @@ class _VerticalFilter:
         if not self.initialised or dt_s > self.reset_after_s:
             self.x, self.v, self.initialised = measured, 0.0, True
         elif dt_s > 0.0:
-            w = self.omega
+            p = math.exp(-self.omega * dt_s)  # the discrete error pole (triple)
+            q = 1.0 - p
             r = measured - self.x
-            self.x += 3.0 * w * dt_s * r
-            self.v += 3.0 * w * w * dt_s * r
-            self.b -= w * w * w * dt_s * r
+            self.x += (1.0 - p * p * p) * r
+            self.v += 1.5 * q * q * (1.0 + p) / dt_s * r
+            self.b -= q * q * q / (dt_s * dt_s) * r
         self.age_s = 0.0
 
     def output(self) -> tuple[float, float]:
         return self.x, self.v
+
+    def finite(self) -> bool:
+        return math.isfinite(self.x) and math.isfinite(self.v) and math.isfinite(self.b)
 
 
 def _finite3(v: tuple[float, float, float]) -> bool:
@@ -319,6 +353,10 @@ class Estimator:
             self._depth.predict(self._vertical_accel(imu.accel_m_s2), dt_s)
         if pressure is not None:
             self._update_depth(pressure.pressure_pa)
+        if not self._depth.finite():
+            # (an absurd accelerometer sample can overflow it) a non-finite state never recovers
+            # by itself: depth is invalid until the next pressure sample restarts the filter
+            self._depth.reset()
         if position is not None:
             self._update_position(position.position_m)
         return self._estimate(imu.time_boot_ms * 1e-3)
