@@ -145,6 +145,10 @@ class Vehicle:
             self.armed = True
             self._motor_test = None  # armed, the controller flies: a running motor test ends
             self._entry_pending = True  # start every mode from where the vehicle is
+            # ... and every flight from the controller's initial state with today's parameters
+            # (RAC: Λ(0) = RAC_*_L0, eq. 14's initial condition; PID: empty integrators), not from
+            # the last flight's adaptation. Mode changes while armed keep the state (bumpless).
+            self.core.controller.reset()
 
     def disarm(self) -> None:
         self.armed = False
