@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.config import EstimationConfig
-from autopilot.kinematics import wrap_pi
+from autopilot.kinematics import MIN_COS_THETA, wrap_pi
 from firmware_bridge.messages import ImuSample, PositionSample, PressureSample
 
 MIN_DEPTH_M = -0.5
@@ -81,8 +81,6 @@ POSITION_FILTER_HZ = 0.2
 """Natural frequency of the x, y tracking filters (fixes at a few Hz with a few cm of noise)."""
 MAX_PRESSURE_PA = 2.0e6
 """Pressures outside (0, MAX_PRESSURE_PA] are not physical for this sensor (14 bar) and are skipped."""
-_MIN_COS_THETA = 1e-3
-"""T_Θ is singular at θ = ±90°; clamping cos θ keeps η̇ finite there."""
 
 
 @dataclass(frozen=True)
@@ -522,7 +520,7 @@ class Estimator:
         p, q, r = self._p, self._q_rate, self._r
         # T_Θ(Θ) ω, Fossen eq. 2.29 (autopilot.kinematics.attitude_transform) written out
         sphi, cphi = math.sin(phi), math.cos(phi)
-        cth = max(math.cos(theta), _MIN_COS_THETA)
+        cth = max(math.cos(theta), MIN_COS_THETA)  # θ from asin: cos θ ≥ 0
         tth = math.sin(theta) / cth
         phi_dot = p + (sphi * q + cphi * r) * tth
         theta_dot = cphi * q - sphi * r

@@ -9,6 +9,12 @@ import math
 
 import numpy as np
 
+MIN_COS_THETA = 1e-3
+"""|cos θ| floor where T_Θ(Θ) (Fossen eq. 2.29) is used on a live estimate: T_Θ has 1/cos θ
+and tan θ, singular at θ = ±90° (gimbal lock of the zyx Euler angles), so clamping keeps the
+result finite and bounded (by 1000× the input) instead of 10¹⁶× at θ = ±π/2 in floating point.
+Exact for |θ| ≤ 89.94°; the SITL plant's ``J`` is left exact (the truth is never clamped)."""
+
 
 def wrap_pi(angle_rad: float) -> float:
     """Angle wrapped to [−π, π): the short way round."""
@@ -107,7 +113,11 @@ def J_transpose_apply(eta: np.ndarray, tau_eta: np.ndarray) -> list[float]:
     """Jᵀ(η) τ(η) in plain floats: the body-frame command of paper eq. (15), τ = Jᵀ(η) τ(η).
 
     Jᵀ = diag(R_b^nᵀ, T_Θᵀ); written out because it runs every control step and a 6×6 numpy
-    product costs more than the arithmetic.
+    product costs more than the arithmetic. T_Θ's 1/cos θ and tan θ use cos θ clamped to
+    ``MIN_COS_THETA`` in magnitude (sign kept), as the estimator's η̇ does: near θ = ±90° the
+    roll and yaw rows of τ(η) would otherwise reach the body frame multiplied by up to 10¹⁶
+    (or as inf/NaN), and the allocator cannot scale a non-finite wrench into anything useful.
+    Equal to ``J(eta).T @ tau_eta`` wherever |cos θ| ≥ ``MIN_COS_THETA``.
     """
     phi, theta, psi = float(eta[3]), float(eta[4]), float(eta[5])
     X, Y, Z, K, M, N = (float(v) for v in tau_eta)
@@ -118,9 +128,10 @@ def J_transpose_apply(eta: np.ndarray, tau_eta: np.ndarray) -> list[float]:
     u = cpsi * cth * X + spsi * cth * Y - sth * Z
     v = (-spsi * cphi + cpsi * sth * sphi) * X + (cpsi * cphi + sphi * sth * spsi) * Y + cth * sphi * Z
     w = (spsi * sphi + cpsi * cphi * sth) * X + (-cpsi * sphi + sth * spsi * cphi) * Y + cth * cphi * Z
-    # T_Θᵀ [K M N]; T_Θ = [[1, sφ tθ, cφ tθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]]
-    tth = sth / cth
+    # T_Θᵀ [K M N]; T_Θ = [[1, sφ tθ, cφ tθ], [0, cφ, −sφ], [0, sφ/cθ, cφ/cθ]], cθ kept off zero
+    cth_t = math.copysign(max(abs(cth), MIN_COS_THETA), cth)
+    tth = sth / cth_t
     p = K
-    q = sphi * tth * K + cphi * M + sphi / cth * N
-    r = cphi * tth * K - sphi * M + cphi / cth * N
+    q = sphi * tth * K + cphi * M + sphi / cth_t * N
+    r = cphi * tth * K - sphi * M + cphi / cth_t * N
     return [u, v, w, p, q, r]

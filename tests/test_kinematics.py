@@ -108,3 +108,42 @@ def test_j_transpose_apply_equals_the_matrix_product() -> None:
         eta = rng.uniform(-1.2, 1.2, 6)
         tau = rng.normal(size=6) * 50
         np.testing.assert_allclose(J_transpose_apply(eta, tau), J(eta).T @ tau, rtol=1e-12, atol=1e-9)
+
+
+NEAR_90 = [math.pi / 2, -math.pi / 2, math.pi / 2 - 1e-12, -(math.pi / 2 - 1e-12), math.pi / 2 + 1e-12]
+
+
+@pytest.mark.parametrize("theta", NEAR_90)
+def test_j_transpose_apply_is_finite_and_bounded_at_the_euler_singularity(theta: float) -> None:
+    """θ = ±90° (cos θ = 6e-17 in floats) and 1e-12 off it: the rows stay finite and bounded."""
+    from autopilot.kinematics import MIN_COS_THETA, J_transpose_apply
+
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        phi, psi = rng.uniform(-math.pi, math.pi, 2)
+        tau = rng.normal(size=6) * 50
+        out = np.array(J_transpose_apply(np.array([0.0, 0.0, 1.0, phi, theta, psi]), tau))
+        assert np.all(np.isfinite(out))
+        K, M, N = np.abs(tau[3:])
+        bound = (K + N) / MIN_COS_THETA + M  # |tan θ|, 1/|cos θ| ≤ 1 / MIN_COS_THETA
+        assert abs(out[3]) == K and abs(out[4]) <= bound and abs(out[5]) <= bound
+        # the translational rows are a rotation: nothing to clamp, the norm is kept
+        assert np.linalg.norm(out[:3]) == pytest.approx(np.linalg.norm(tau[:3]), rel=1e-12)
+    huge = np.array([0.0, 0.0, 0.0, 1e300, 1e300, 1e300])
+    assert np.all(np.isfinite(J_transpose_apply(np.array([0.0, 0.0, 0.0, 0.3, theta, 0.2]), huge)))
+
+
+def test_j_transpose_apply_equals_the_matrix_product_up_to_the_clamp() -> None:
+    """Where |cos θ| ≥ MIN_COS_THETA (|θ| ≤ 89.94°) the clamp changes nothing."""
+    from autopilot.kinematics import MIN_COS_THETA, J_transpose_apply
+
+    rng = np.random.default_rng(13)
+    theta_max = math.acos(MIN_COS_THETA)
+    for theta in (math.radians(89.0), math.radians(89.9), theta_max - 1e-9, -math.radians(89.9)):
+        for _ in range(50):
+            eta = np.array(
+                [0.0, 0.0, 0.0, rng.uniform(-math.pi, math.pi), theta, rng.uniform(-math.pi, math.pi)]
+            )
+            tau = rng.normal(size=6) * 50
+            expected = J(eta).T @ tau
+            np.testing.assert_allclose(J_transpose_apply(eta, tau), expected, rtol=1e-9, atol=1e-9)
