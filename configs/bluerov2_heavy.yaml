@@ -49,7 +49,7 @@ plant:
   quadratic_damping: [141.0, 217.0, 190.0, 1.19, 0.47, 1.5]  # published (magnitudes)
   surface_band_m: 0.1               # estimate: buoyancy falls off over 10 cm as the hull emerges
   current_m_s: [0.0, 0.0, 0.0]
-  integrator_rate_hz: 400
+  integrator_rate_hz: 40            # RK4 steps per second: 2 per 50 ms sample (see sitl/plant.py)
   sensors:
     rate_hz: 20
     pressure:                       # estimate: MS58xx-class sensor, as on Leonard

@@ -45,7 +45,7 @@ plant:
   quadratic_damping: [49.0, 58.5, 58.5, 10.0, 10.0, 10.0]  # estimate
   surface_band_m: 0.1               # estimate: buoyancy falls off over 10 cm as the hull emerges
   current_m_s: [0.0, 0.0, 0.0]
-  integrator_rate_hz: 400
+  integrator_rate_hz: 40            # RK4 steps per second: 2 per 50 ms sample (see sitl/plant.py)
   sensors:
     rate_hz: 20                     # published: 50 ms sampling period
     pressure:                       # MS5803-14BA

@@ -1,8 +1,11 @@
 """6-DOF rigid-body plant of the SITL: Fossen's model with thrusters, surface and current.
 
-Paper eq. (2) (Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2011)::
+Paper eq. (2) in Fossen's relative-motion form, the one of his Property 8.1 (Fossen, Handbook
+of Marine Craft Hydrodynamics and Motion Control, 2011)::
 
-    M ν̇ + C_RB(ν) ν + C_A(ν_r) ν_r + D(ν_r) ν_r + g(η) = τ + w(t),     η̇ = J(η) ν      (1)
+    M_RB ν̇ + C_RB(ν) ν + M_A ν̇_r + C_A(ν_r) ν_r + D(ν_r) ν_r + g(η) = τ + w(t),
+    i.e.  M ν̇ = τ + w − C_RB(ν) ν − C_A(ν_r) ν_r − D(ν_r) ν_r − g(η) + M_A ν̇_c,
+    η̇ = J(η) ν                                                                       (1)
 
 - M = M_RB + M_A: M_RB of Fossen eq. (3.44) from the mass, r_g and the inertia about the body
   origin CO (``inertia_kg_m2`` is read as I_b, diagonal, about CO); M_A = diag(|X_u̇| … |N_ṙ|).
@@ -12,16 +15,26 @@ Paper eq. (2) (Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control
 - g(η) of Fossen eq. (4.6) (``autopilot.kinematics.restoring_forces``), with a surface model:
   above z = 0 the buoyancy falls linearly to 0 over ``surface_band_m``, so a positively
   buoyant vehicle floats at z = −(1 − W/B)·band instead of rising into the air.
-- ν_r = ν − ν_c: the water current is constant in the earth frame, ν_c = [Rᵀ v_c; 0]; the
-  M_A ν̇_c term of a rotating vehicle is neglected (small for ROV turn rates).
-- τ = T f (paper eq. 7) with T the 6×N effectiveness matrix and f the actual thrusts: each
-  thruster follows the thrust its PWM asks for through a first-order lag, integrated exactly.
+- ν_r = ν − ν_c: the water current is constant in the earth frame, ν_c = [Rᵀ v_c; 0], so
+  ν̇_c = [−ω × (Rᵀ v_c); 0] with ω = [p q r] (d/dt Rᵀ = −S(ω) Rᵀ). With the M_A ν̇_c term
+  the model is passive in the current: for D = 0, g = 0, τ = 0 it reduces to
+  M ν̇_r + C(ν_r) ν_r = 0 with C skew-symmetric, so ½ ν_rᵀ M ν_r is conserved (Fossen's
+  Property 8.1, irrotational constant current).
+- τ = T diag(ε) f_curve (paper eq. 7) with T the 6×N effectiveness matrix, ε the thrusters'
+  ``efficiency`` (a weakened or fouled thruster; the autopilot's allocator believes ε = 1)
+  and f = diag(ε) f_curve the thrusts actually delivered: each thruster follows the thrust
+  its PWM asks for through a first-order lag, integrated exactly.
 - w(t): an external wrench set in the earth frame (force along the NED axes, torque about
   the NED axes, both acting at CO); it enters (1) in the body frame as [Rᵀ F; Rᵀ T].
 
 :func:`state_derivative` is the readable matrix form, ``x_dot = f(t, x, u, params)``;
 :class:`Plant` integrates the same model with fixed-step RK4 in plain floats (a 6-vector
-numpy call costs ~1 µs, so the hot path avoids them) and is tested against it.
+numpy call costs ~1 µs, so the hot path avoids them) and is tested against it. The default
+step is 1/40 s: the fastest modes are the roll/pitch restoring oscillation (~2–3 rad/s) and
+the heave bob at the surface (~7 rad/s), so ω h ≤ 0.17, and the thrust lag enters through the
+exact exponential. Against a 2 kHz reference over a minute of aggressive manoeuvring the
+40 Hz step stays within 0.012 mm and 0.015 mrad (tests/test_plant.py), at a tenth of the
+derivative evaluations of the former 400 Hz default.
 """
 
 from __future__ import annotations
@@ -44,7 +57,7 @@ _Derivative = Callable[[list[float], list[float], list[float], float], list[floa
 class PlantState:
     eta: np.ndarray  # (6,) earth frame: x y z (NED, m), φ θ ψ (rad)
     nu: np.ndarray  # (6,) body frame: u v w (m/s), p q r (rad/s)
-    thrust_n: np.ndarray  # (N,) actual thrust after the lag
+    thrust_n: np.ndarray  # (N,) thrust each thruster delivers (after efficiency and lag)
 
 
 @dataclass(frozen=True)
@@ -133,7 +146,17 @@ def state_derivative(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams
     g = restoring_forces(eta, params.W_n, B_eff, params.r_g_m, params.r_b_m)
     D = np.diag(params.D_lin + params.D_quad * np.abs(nu_r))
     w = np.concatenate([R.T @ params.wrench_earth[:3], R.T @ params.wrench_earth[3:]])
-    rhs = u + w - coriolis(M_RB, nu) @ nu - coriolis(np.diag(params.M_A), nu_r) @ nu_r - D @ nu_r - g
+    # ν̇_c = [−ω × ν_c1; 0] for a current constant in the earth frame (d/dt Rᵀ = −S(ω) Rᵀ)
+    nu_c_dot = np.concatenate([-np.cross(nu[3:], nu_c[:3]), np.zeros(3)])
+    rhs = (
+        u
+        + w
+        - coriolis(M_RB, nu) @ nu
+        - coriolis(np.diag(params.M_A), nu_r) @ nu_r
+        - D @ nu_r
+        - g
+        + params.M_A * nu_c_dot
+    )
     return np.concatenate([J(eta) @ nu, np.linalg.solve(params.M, rhs)])
 
 
@@ -166,7 +189,10 @@ def _make_derivative(p: PlantParams) -> _Derivative:
         (a40, a41, a42, a43, a44, a45),
         (a50, a51, a52, a53, a54, a55),
     ) = Mi.tolist()
-    cos, sin, tan = math.cos, math.sin, math.tan
+    # g(η) constants of the submerged vehicle (B_eff = B): W − B and the moment arms r_g W − r_b B
+    d_sub = W - B
+    Wx_sub, Wy_sub, Wz_sub = xg * W - xb * B, yg * W - yb * B, zg * W - zb * B
+    cos, sin = math.cos, math.sin
 
     def f(x: list[float], tau_c: list[float], dtau: list[float], E: float) -> list[float]:
         _, _, z, phi, th, psi, u, v, w, pr, q, r = x
@@ -175,27 +201,26 @@ def _make_derivative(p: PlantParams) -> _Derivative:
         cphi, sphi = cos(phi), sin(phi)
         cth, sth = cos(th), sin(th)
         cpsi, spsi = cos(psi), sin(psi)
+        ccp, ccs = cth * cphi, cth * sphi
         # R_b^n (Fossen eq. 2.18)
         R11, R12, R13 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
         R21, R22, R23 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
-        R31, R32, R33 = -sth, cth * sphi, cth * cphi
-        # η̇ = J(η) ν (eq. 1; T_Θ of Fossen eq. 2.29)
-        t1 = sphi * q + cphi * r
-        eta_dot = [
-            R11 * u + R12 * v + R13 * w,
-            R21 * u + R22 * v + R23 * w,
-            R31 * u + R32 * v + R33 * w,
-            pr + t1 * tan(th),
-            cphi * q - sphi * r,
-            t1 / cth,
-        ]
+        R31, R32, R33 = -sth, ccs, ccp
+        # T_Θ of Fossen eq. (2.29): φ̇ = p + t1 sin θ, θ̇ = q cos φ − r sin φ, ψ̇ = t1
+        t1 = (sphi * q + cphi * r) / cth
         # ν_r = ν − [Rᵀ v_c; 0]
         if has_current:
-            ur = u - (R11 * vcx + R21 * vcy + R31 * vcz)
-            vr = v - (R12 * vcx + R22 * vcy + R32 * vcz)
-            wr = w - (R13 * vcx + R23 * vcy + R33 * vcz)
+            ncx = R11 * vcx + R21 * vcy + R31 * vcz
+            ncy = R12 * vcx + R22 * vcy + R32 * vcz
+            ncz = R13 * vcx + R23 * vcy + R33 * vcz
+            ur, vr, wr = u - ncx, v - ncy, w - ncz
+            # M_A ν̇_c with ν̇_c = −ω × ν_c
+            mcx = Xa * (r * ncy - q * ncz)
+            mcy = Ya * (pr * ncz - r * ncx)
+            mcz = Za * (q * ncx - pr * ncy)
         else:
             ur, vr, wr = u, v, w
+            mcx = mcy = mcz = 0.0
         # C_RB(ν) ν: a = m(ν₁ + ν₂ × r_g), b = m r_g × ν₁ + I_b ν₂ (Fossen eq. 3.44/3.46)
         ax = m * (u + q * zg - r * yg)
         ay = m * (v + r * xg - pr * zg)
@@ -205,25 +230,29 @@ def _make_derivative(p: PlantParams) -> _Derivative:
         bz = m * (xg * v - yg * u) + Iz * r
         # C_A(ν_r) ν_r with M_A diagonal (Fossen eq. 6.43): a_A = M_A₁ ν_r₁, b_A = M_A₂ ν₂
         aAx, aAy, aAz = Xa * ur, Ya * vr, Za * wr
-        bAx, bAy, bAz = Ka * pr, Ma * q, Na * r
-        cx = q * (az + aAz) - r * (ay + aAy)
-        cy = r * (ax + aAx) - pr * (az + aAz)
-        cz = pr * (ay + aAy) - q * (ax + aAx)
-        ck = v * az - w * ay + vr * aAz - wr * aAy + q * (bz + bAz) - r * (by + bAy)
-        cm = w * ax - u * az + wr * aAx - ur * aAz + r * (bx + bAx) - pr * (bz + bAz)
-        cn = u * ay - v * ax + ur * aAy - vr * aAx + pr * (by + bAy) - q * (bx + bAx)
+        Ax, Ay, Az = ax + aAx, ay + aAy, az + aAz  # a + a_A
+        Bx, By, Bz = bx + Ka * pr, by + Ma * q, bz + Na * r  # b + b_A
+        cx = q * Az - r * Ay
+        cy = r * Ax - pr * Az
+        cz = pr * Ay - q * Ax
+        ck = v * az - w * ay + vr * aAz - wr * aAy + q * Bz - r * By
+        cm = w * ax - u * az + wr * aAx - ur * aAz + r * Bx - pr * Bz
+        cn = u * ay - v * ax + ur * aAy - vr * aAx + pr * By - q * Bx
         # g(η), Fossen eq. (4.6), with the surface model on B
-        Be = B if z >= 0.0 else B * min(max(1.0 + z / band, 0.0), 1.0)
-        d = W - Be
-        gx, gy, gz = d * sth, -d * cth * sphi, -d * cth * cphi
-        Wy, Wz, Wx = yg * W - yb * Be, zg * W - zb * Be, xg * W - xb * Be
-        gk = -Wy * cth * cphi + Wz * cth * sphi
-        gm = Wz * sth + Wx * cth * cphi
-        gn = -Wx * cth * sphi - Wy * sth
+        if z >= 0.0:
+            d, Wx, Wy, Wz = d_sub, Wx_sub, Wy_sub, Wz_sub
+        else:
+            Be = B * min(max(1.0 + z / band, 0.0), 1.0)
+            d = W - Be
+            Wx, Wy, Wz = xg * W - xb * Be, yg * W - yb * Be, zg * W - zb * Be
+        gx, gy, gz = d * sth, -d * ccs, -d * ccp
+        gk = -Wy * ccp + Wz * ccs
+        gm = Wz * sth + Wx * ccp
+        gn = -Wx * ccs - Wy * sth
         # right-hand side τ + w − Cν − D ν_r − g
-        r0 = tc0 + dt0 * E - cx - (dl0 + dq0 * abs(ur)) * ur - gx
-        r1 = tc1 + dt1 * E - cy - (dl1 + dq1 * abs(vr)) * vr - gy
-        r2 = tc2 + dt2 * E - cz - (dl2 + dq2 * abs(wr)) * wr - gz
+        r0 = tc0 + dt0 * E - cx - (dl0 + dq0 * abs(ur)) * ur - gx + mcx
+        r1 = tc1 + dt1 * E - cy - (dl1 + dq1 * abs(vr)) * vr - gy + mcy
+        r2 = tc2 + dt2 * E - cz - (dl2 + dq2 * abs(wr)) * wr - gz + mcz
         r3 = tc3 + dt3 * E - ck - (dl3 + dq3 * abs(pr)) * pr - gk
         r4 = tc4 + dt4 * E - cm - (dl4 + dq4 * abs(q)) * q - gm
         r5 = tc5 + dt5 * E - cn - (dl5 + dq5 * abs(r)) * r - gn
@@ -235,7 +264,14 @@ def _make_derivative(p: PlantParams) -> _Derivative:
             r3 += R11 * Tx + R21 * Ty + R31 * Tz
             r4 += R12 * Tx + R22 * Ty + R32 * Tz
             r5 += R13 * Tx + R23 * Ty + R33 * Tz
-        eta_dot += [
+        # ẋ = [J(η) ν; M⁻¹ (τ + w − C ν − D ν_r − g + M_A ν̇_c)]
+        return [
+            R11 * u + R12 * v + R13 * w,
+            R21 * u + R22 * v + R23 * w,
+            R31 * u + R32 * v + R33 * w,
+            pr + t1 * sth,
+            cphi * q - sphi * r,
+            t1,
             a00 * r0 + a01 * r1 + a02 * r2 + a03 * r3 + a04 * r4 + a05 * r5,
             a10 * r0 + a11 * r1 + a12 * r2 + a13 * r3 + a14 * r4 + a15 * r5,
             a20 * r0 + a21 * r1 + a22 * r2 + a23 * r3 + a24 * r4 + a25 * r5,
@@ -243,7 +279,6 @@ def _make_derivative(p: PlantParams) -> _Derivative:
             a40 * r0 + a41 * r1 + a42 * r2 + a43 * r3 + a44 * r4 + a45 * r5,
             a50 * r0 + a51 * r1 + a52 * r2 + a53 * r3 + a54 * r4 + a55 * r5,
         ]
-        return eta_dot
 
     return f
 
@@ -267,6 +302,10 @@ class Plant:
         self.curve = ThrustCurve(thr.curve, thr.pwm)
         self.T = thr.effectiveness_matrix()
         self.n_thrusters = thr.count
+        # ε of each thruster: the plant delivers T diag(ε) f_curve; the allocator assumes ε = 1
+        self.efficiency = np.array([t.efficiency for t in thr.layout], dtype=float)
+        if not np.all(np.isfinite(self.efficiency) & (self.efficiency > 0.0)):
+            raise ValueError(f"thruster efficiency: expected finite numbers > 0, got {self.efficiency}")
         self.neutral_us = thr.pwm.neutral_us
         self.time_constant_s = thr.time_constant_s
         self.h_s = 1.0 / cfg.integrator_rate_hz
@@ -313,12 +352,12 @@ class Plant:
         )
 
     def _commanded_thrust(self, pwm_us: np.ndarray | Sequence[float] | None) -> np.ndarray:
-        """Thrust each PWM asks for; NaN, missing outputs (short or None) → neutral."""
-        pwm = np.full(self.n_thrusters, self.neutral_us)
-        if pwm_us is not None:
-            given = np.asarray(pwm_us, dtype=float).reshape(-1)[: self.n_thrusters]
-            pwm[: given.size] = np.where(np.isfinite(given), given, self.neutral_us)
-        return self.curve.thrust_n(pwm)
+        """Thrust each PWM asks for, times the thruster's efficiency (what it can deliver);
+        NaN, missing outputs (short or None) → neutral."""
+        n, neutral = self.n_thrusters, self.neutral_us
+        given = [] if pwm_us is None else np.asarray(pwm_us, dtype=float).reshape(-1)[:n].tolist()
+        pwm = [p if math.isfinite(p) else neutral for p in given] + [neutral] * (n - len(given))
+        return self.curve.thrust_n(pwm) * self.efficiency
 
     def step(self, pwm_us: np.ndarray | Sequence[float] | None, duration_s: float) -> None:
         """Integrate eq. (1) over ``duration_s`` with the PWM held constant.
@@ -363,6 +402,8 @@ class Plant:
         x[3] = wrap_pi(x[3])
         x[5] = wrap_pi(x[5])
         self._x = x
-        self._f = f_c + (self._f - f_c) * (math.exp(-D / Tc) if Tc > 0.0 else 0.0)
-        self.nu_dot = np.array(deriv(x, (self.T @ self._f).tolist(), _ZERO6, 0.0)[6:])
+        E_D = math.exp(-D / Tc) if Tc > 0.0 else 0.0
+        self._f = f_c + (self._f - f_c) * E_D
+        # ν̇ at the end, with τ = T f(D) = τ_c + Δτ e^(−D/T)
+        self.nu_dot = np.array(deriv(x, tau_c, dtau, E_D)[6:])
         self.state = PlantState(eta=np.array(x[:6]), nu=np.array(x[6:]), thrust_n=self._f.copy())

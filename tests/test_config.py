@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -101,3 +102,30 @@ def test_plant_from_another_file_must_match_thruster_count(tmp_path: Path) -> No
     with pytest.raises(ConfigError) as info:
         load_vehicle("leonard", "bluerov2_heavy")
     assert "6 thrusters" in info.value.expected
+
+
+def test_thruster_efficiency(tmp_path: Path) -> None:
+    """``efficiency`` of a layout entry: default 1.0, a number in (0, 1.5], else a ConfigError."""
+    v = load_vehicle("leonard")
+    assert all(t.efficiency == 1.0 for t in v.thrusters.layout)
+    path = _write(tmp_path, lambda d: d["thrusters"]["layout"][3].__setitem__("efficiency", 0.7))
+    v = load_vehicle(path)
+    assert [t.efficiency for t in v.plant.thrusters.layout] == [1.0, 1.0, 1.0, 0.7, 1.0, 1.0]
+    np.testing.assert_array_equal(  # the matrix the allocator uses stays geometric
+        v.thrusters.effectiveness_matrix(), load_vehicle("leonard").thrusters.effectiveness_matrix()
+    )
+    path = _write(tmp_path, lambda d: d["thrusters"]["layout"][3].__setitem__("efficiency", 1.5))
+    assert load_vehicle(path).plant.thrusters.layout[3].efficiency == 1.5
+    for bad in (0, -0.2, 1.51, float("nan"), "weak", True, None):
+        path = _write(tmp_path, lambda d, bad=bad: d["thrusters"]["layout"][3].__setitem__("efficiency", bad))
+        _expect(path, "thrusters.layout[3].efficiency", "a number in (0, 1.5]")
+
+
+def test_integrator_rate_range(tmp_path: Path) -> None:
+    assert load_vehicle("leonard").plant.integrator_rate_hz == 40.0
+    path = _write(tmp_path, lambda d: d["plant"].__setitem__("integrator_rate_hz", 20))
+    assert load_vehicle(path).plant.integrator_rate_hz == 20.0
+    path = _write(tmp_path, lambda d: d["plant"].pop("integrator_rate_hz"))
+    assert load_vehicle(path).plant.integrator_rate_hz == 40.0
+    path = _write(tmp_path, lambda d: d["plant"].__setitem__("integrator_rate_hz", 19))
+    _expect(path, "plant.integrator_rate_hz", ">= 20")

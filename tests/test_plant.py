@@ -4,22 +4,34 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from autopilot.config import PlantConfig, load_vehicle
+from autopilot.config import CONFIG_DIR, PlantConfig, load_vehicle
+from autopilot.kinematics import rotation_nb
 from autopilot.thrusters import ThrustCurve
 from sitl.plant import Plant, _make_derivative, plant_params, state_derivative
 
 VEHICLES = ("leonard", "bluerov2_heavy")
 PLANTS = {v: load_vehicle(v).plant for v in VEHICLES}
 LEONARD = PLANTS["leonard"]
+REFERENCE_RATE_HZ = 2000.0
+"""RK4 rate of the reference trajectories the default integration is checked against."""
+OFF_GRID_ATOL = {20.0: 3e-6, 30.0: 5e-7, 40.0: 2e-7}
+"""rate → allowed |η − η_ref| (m, rad) after 40 samples of 0.0513 s (measured 2.3e-6, 3.5e-7, 1.4e-7)."""
 
 
 def neutral_variant(cfg: PlantConfig) -> PlantConfig:
     """The same vehicle trimmed neutrally buoyant (B = W)."""
     return dataclasses.replace(cfg, buoyancy_n=cfg.weight_n)
+
+
+def with_thrusters(cfg: PlantConfig, **changes: object) -> PlantConfig:
+    """The plant with its ThrusterConfig replaced field by field (how perturbed plants are built)."""
+    return dataclasses.replace(cfg, thrusters=dataclasses.replace(cfg.thrusters, **changes))
 
 
 def run(plant: Plant, pwm: np.ndarray | None, seconds: float, dt_s: float = 0.05) -> list[np.ndarray]:
@@ -29,6 +41,21 @@ def run(plant: Plant, pwm: np.ndarray | None, seconds: float, dt_s: float = 0.05
         plant.step(pwm, dt_s)
         out.append(np.concatenate([plant.state.eta, plant.state.nu]))
     return out
+
+
+def relative_kinetic_energy(plant: Plant) -> float:
+    """½ ν_rᵀ M ν_r with ν_r = ν − [Rᵀ v_c; 0] (the current constant in the earth frame)."""
+    eta, nu = plant.state.eta, plant.state.nu
+    R = rotation_nb(eta[3], eta[4], eta[5])
+    nu_r = nu - np.concatenate([R.T @ np.asarray(plant.cfg.current_m_s), np.zeros(3)])
+    return 0.5 * nu_r @ plant.params.M @ nu_r
+
+
+def attitude_error_rad(eta_a: np.ndarray, eta_b: np.ndarray) -> float:
+    """Angle of the rotation R_bᵀ R_a between two attitudes (robust for small angles)."""
+    Rd = rotation_nb(*eta_b[3:6]).T @ rotation_nb(*eta_a[3:6])
+    axis_sin = 0.5 * np.array([Rd[2, 1] - Rd[1, 2], Rd[0, 2] - Rd[2, 0], Rd[1, 0] - Rd[0, 1]])
+    return math.atan2(float(np.linalg.norm(axis_sin)), 0.5 * (np.trace(Rd) - 1.0))
 
 
 def energy(cfg: PlantConfig, plant: Plant) -> float:
@@ -54,6 +81,42 @@ def test_fast_derivative_matches_the_matrix_form(vehicle: str) -> None:
         ref = state_derivative(0.0, x, tau, params)
         got = fast(x.tolist(), tau.tolist(), [0.0] * 6, 0.0)
         np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10)
+
+
+ENERGY_DRIFT_MAX = 1e-6
+"""Relative drift of ½ ν_rᵀ M ν_r over 20 s at the default 40 Hz RK4 (measured ≤ 8.4e-7; the
+plant without the M_A ν̇_c term drifts by several times the initial energy)."""
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("r_g_m", [(0.0, 0.0, 0.0), (0.01, -0.02, 0.05)])
+def test_passive_in_a_uniform_current(vehicle: str, r_g_m: tuple[float, float, float]) -> None:
+    """D = 0, no restoring (W = B, r_b = r_g), τ = 0, a constant 0.2 m/s current: spinning and
+    translating freely, ½ ν_rᵀ M ν_r is conserved (Fossen's Property 8.1: the equation
+    reduces to M ν̇_r + C(ν_r) ν_r = 0 with C skew-symmetric, given the M_A ν̇_c term)."""
+    base = PLANTS[vehicle]
+    cfg = dataclasses.replace(
+        base,
+        linear_damping=(0.0,) * 6,
+        quadratic_damping=(0.0,) * 6,
+        buoyancy_n=base.weight_n,
+        r_g_m=r_g_m,
+        r_b_m=r_g_m,
+        current_m_s=(0.16, -0.1, 0.06),
+    )
+    assert np.linalg.norm(cfg.current_m_s) == pytest.approx(0.2, abs=0.005)
+    plant = Plant(cfg, eta0=[0, 0, 5.0, 0.1, -0.05, 0.5], nu0=[0.2, -0.1, 0.05, 0.1, -0.05, 2.0])
+    nu0 = plant.state.nu.copy()
+    E0 = relative_kinetic_energy(plant)
+    drift, max_pitch, max_dnu = 0.0, 0.0, 0.0
+    for _ in range(400):  # 20 s
+        plant.step(None, 0.05)
+        drift = max(drift, abs(relative_kinetic_energy(plant) - E0) / E0)
+        max_pitch = max(max_pitch, abs(plant.state.eta[4]))
+        max_dnu = max(max_dnu, float(np.max(np.abs(plant.state.nu - nu0))))
+    assert drift < ENERGY_DRIFT_MAX, f"½ ν_rᵀ M ν_r drifted by {drift:.2e} of its initial value"
+    assert max_dnu > 0.1  # the motion is not trivial: the current and the spin reshape ν
+    assert max_pitch < math.radians(60.0)  # away from the Euler-angle singularity
 
 
 def test_leonard_floats_at_the_surface() -> None:
@@ -170,6 +233,22 @@ def test_steps_that_are_not_a_multiple_of_the_integrator_step() -> None:
     np.testing.assert_allclose(a.state.thrust_n, b.state.thrust_n, rtol=1e-12)
 
 
+@pytest.mark.parametrize("rate_hz", [20.0, 30.0, 40.0])
+def test_sample_periods_off_the_integrator_grid(rate_hz: float) -> None:
+    """Samples of 0.0513 s (not a multiple of the RK4 step; at 30 Hz not even 50 ms is) stay
+    within micrometres of a 2 kHz reference: the shorter last sub-step costs no accuracy."""
+    pwm = np.array([1700, 1400, 1600, 1650, 1450, 1550.0])
+    cfg = dataclasses.replace(LEONARD, integrator_rate_hz=rate_hz)
+    a = Plant(cfg, eta0=[0, 0, 1, 0.1, 0, 0])
+    ref = Plant(dataclasses.replace(cfg, integrator_rate_hz=REFERENCE_RATE_HZ), eta0=[0, 0, 1, 0.1, 0, 0])
+    for _ in range(40):
+        a.step(pwm, 0.0513)
+        ref.step(pwm, 0.0513)
+    assert np.linalg.norm(ref.state.eta[:3]) > 0.5  # it moved
+    np.testing.assert_allclose(a.state.eta, ref.state.eta, atol=OFF_GRID_ATOL[rate_hz])
+    np.testing.assert_allclose(a.state.thrust_n, ref.state.thrust_n, rtol=1e-12)
+
+
 def test_nan_short_or_missing_pwm_is_neutral() -> None:
     ref = Plant(LEONARD, eta0=[0, 0, 1, 0, 0, 0])
     ref.step(np.full(6, 1500.0), 0.5)
@@ -178,6 +257,78 @@ def test_nan_short_or_missing_pwm_is_neutral() -> None:
         p.step(pwm, 0.5)
         np.testing.assert_array_equal(p.state.eta, ref.state.eta)
         np.testing.assert_array_equal(p.state.thrust_n, 0.0)
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_thruster_efficiency_scales_the_delivered_thrust(vehicle: str) -> None:
+    """ε per thruster: each delivers ε × the curve's thrust (through the lag), so the vehicle
+    feels τ = T diag(ε) f_curve; the geometric T (the allocator's belief) is unchanged."""
+    cfg = neutral_variant(PLANTS[vehicle])
+    thr = cfg.thrusters
+    eff = np.ones(thr.count)
+    eff[3], eff[0] = 0.7, 1.2
+    layout = tuple(dataclasses.replace(t, efficiency=float(e)) for t, e in zip(thr.layout, eff, strict=True))
+    pwm = np.linspace(1700.0, 1300.0, thr.count)  # every one outside the dead band
+    f_curve = ThrustCurve(thr.curve, thr.pwm).thrust_n(pwm)
+    T = thr.effectiveness_matrix()
+    # with the lag: the thrust state is what each thruster delivers
+    lagged = Plant(with_thrusters(cfg, layout=layout), eta0=[0, 0, 5, 0, 0, 0])
+    tc = thr.time_constant_s
+    lagged.step(pwm, tc)
+    np.testing.assert_allclose(lagged.state.thrust_n, eff * f_curve * (1 - math.exp(-1.0)), rtol=1e-12)
+    # without the lag, at rest: ν̇ = M⁻¹ T diag(ε) f_curve
+    weak_cfg = with_thrusters(cfg, layout=layout, time_constant_s=0.0)
+    weak = Plant(weak_cfg, eta0=[0, 0, 5, 0, 0, 0])
+    nominal = Plant(with_thrusters(cfg, time_constant_s=0.0), eta0=[0, 0, 5, 0, 0, 0])
+    weak.step(pwm, 1e-6)
+    nominal.step(pwm, 1e-6)
+    np.testing.assert_allclose(weak.state.thrust_n, eff * f_curve, rtol=1e-12)
+    np.testing.assert_allclose(nominal.state.thrust_n, f_curve, rtol=1e-12)
+    expected = np.linalg.solve(weak.params.M, T @ np.diag(eff) @ f_curve)
+    np.testing.assert_allclose(weak.nu_dot, expected, rtol=1e-4, atol=1e-6)
+    assert np.max(np.abs(weak.nu_dot - nominal.nu_dot)) > 0.01
+    np.testing.assert_array_equal(weak_cfg.thrusters.effectiveness_matrix(), T)
+    for bad in (0.0, -0.5, math.nan):
+        broken = tuple(dataclasses.replace(t, efficiency=bad) if i == 1 else t for i, t in enumerate(layout))
+        with pytest.raises(ValueError, match="efficiency"):
+            Plant(with_thrusters(cfg, layout=broken))
+
+
+def test_a_plant_file_with_its_own_thrusters_is_honoured(tmp_path: Path) -> None:
+    """--plant FILE with a ``thrusters:`` section: its dead band, lag and efficiencies drive the
+    plant (the autopilot keeps the vehicle file's thrusters); a dataclasses.replace'd
+    PlantConfig with the same changes behaves identically."""
+    data = yaml.safe_load((CONFIG_DIR / "leonard.yaml").read_text())
+    data["thrusters"]["curve"]["deadband_us"] = 60
+    data["thrusters"]["time_constant_s"] = 0.3
+    data["thrusters"]["layout"][3]["efficiency"] = 0.5
+    path = tmp_path / "fouled_leonard.yaml"
+    path.write_text(yaml.safe_dump(data))
+    v = load_vehicle("leonard", path)
+    assert v.thrusters == load_vehicle("leonard").thrusters
+    thr = v.plant.thrusters
+    assert (thr.curve.deadband_us, thr.time_constant_s) == (60.0, 0.3)
+    assert [t.efficiency for t in thr.layout] == [1.0, 1.0, 1.0, 0.5, 1.0, 1.0]
+    base = LEONARD.thrusters
+    layout = list(base.layout)
+    layout[3] = dataclasses.replace(layout[3], efficiency=0.5)
+    replaced = with_thrusters(
+        LEONARD,
+        curve=dataclasses.replace(base.curve, deadband_us=60.0),
+        time_constant_s=0.3,
+        layout=tuple(layout),
+    )
+    assert replaced == v.plant
+    in_new_band = np.full(6, 1500.0 + 40.0)  # outside Leonard's 25 µs dead band, inside 60 µs
+    pwm = np.full(6, 1700.0)
+    f_c = ThrustCurve(thr.curve, thr.pwm).thrust_n(pwm) * [1, 1, 1, 0.5, 1, 1]
+    assert np.all(ThrustCurve(base.curve, base.pwm).thrust_n(in_new_band) > 0.0)
+    for cfg in (v.plant, replaced):
+        plant = Plant(cfg, eta0=[0, 0, 5, 0, 0, 0])
+        plant.step(in_new_band, 1.0)
+        np.testing.assert_array_equal(plant.state.thrust_n, 0.0)
+        plant.step(pwm, 0.3)
+        np.testing.assert_allclose(plant.state.thrust_n, f_c * (1 - math.exp(-1.0)), rtol=1e-12)
 
 
 def test_wrench_is_in_the_earth_frame() -> None:
@@ -226,3 +377,69 @@ def test_parameter_setters() -> None:
     ):
         with pytest.raises(ValueError):
             bad()
+
+
+# Accuracy of the default integration against a 2 kHz RK4 reference (60 s, aggressive).
+# Measured at the shipped 40 Hz: leonard 0.0034 mm / 0.0016 mrad, bluerov2_heavy 0.011 mm /
+# 0.014 mrad (at 20 Hz: 0.015 mm / 0.029 mrad and 0.43 mm / 0.32 mrad). The plant must keep
+# 1 mm and 0.1 mrad; the thresholds sit just above the measured errors so a regression fails.
+ACCURACY_MAX = {"leonard": (5e-6, 2.5e-6), "bluerov2_heavy": (1.5e-5, 2e-5)}
+"""vehicle → (position error m, attitude error rad) allowed over the whole run."""
+
+
+def aggressive_pwm(cfg: PlantConfig, seconds: float = 60.0, dt_s: float = 0.05, seed: int = 3) -> np.ndarray:
+    """PWM per sample for a 6-DOF manoeuvre: a wrench of slow sines plus a new random part every
+    sample, mapped to thrust with T⁺ (so every thruster changes every sample).
+
+    Forces and yaw torque of tens of N and N·m (a good part of the thrusters' authority),
+    roll/pitch torques up to ~0.5 of the restoring moment W·BG (large attitude excursions
+    without capsizing), and the net buoyancy trimmed out so the vehicle stays submerged.
+    """
+    thr = cfg.thrusters
+    curve = ThrustCurve(thr.curve, thr.pwm)
+    T = thr.effectiveness_matrix()
+    rng = np.random.default_rng(seed)
+    t = dt_s * np.arange(round(seconds / dt_s))
+    f_max = curve.f_max_n
+    restoring_nm = cfg.weight_n * abs(cfg.r_g_m[2] - cfg.r_b_m[2])
+    amp = np.array([0.8, 0.4, 0.8, 0.0, 0.0, 0.12]) * f_max + np.array([0, 0, 0, 0.4, 0.4, 0]) * restoring_nm
+    freq_hz = rng.uniform(0.1, 0.5, 6)
+    phase = rng.uniform(0.0, 2.0 * math.pi, 6)
+    tau = amp * (np.sin(2.0 * math.pi * freq_hz * t[:, None] + phase) + rng.uniform(-0.3, 0.3, (t.size, 6)))
+    tau[:, 2] += cfg.buoyancy_n - cfg.weight_n
+    pwm = curve.pwm_us(tau @ np.linalg.pinv(T).T)
+    return np.clip(pwm, thr.pwm.min_us, thr.pwm.max_us)
+
+
+def run_pwm(cfg: PlantConfig, pwm: np.ndarray, dt_s: float = 0.05) -> np.ndarray:
+    """η after each sample, from a moving, tilted start."""
+    plant = Plant(cfg, eta0=[0, 0, 20.0, 0.3, -0.2, 1.0], nu0=[0.3, -0.2, 0.1, 0.5, -0.4, 0.8])
+    out = []
+    for row in pwm:
+        plant.step(row, dt_s)
+        out.append(plant.state.eta.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_default_integration_matches_a_fine_reference(vehicle: str) -> None:
+    """Shipped integrator rate vs 2 kHz RK4, 60 s, PWM changing every sample, in a current."""
+    cfg = dataclasses.replace(PLANTS[vehicle], current_m_s=(0.2, -0.1, 0.03))
+    assert cfg.integrator_rate_hz == PlantConfig.integrator_rate_hz  # the shipped default
+    pwm = aggressive_pwm(cfg)
+    changed = np.diff(pwm, axis=0) != 0.0  # per sample and thruster (equal only when saturated)
+    assert np.mean(changed) > 0.9 and np.all(np.sum(changed, axis=1) >= cfg.thrusters.count // 2)
+    ref = run_pwm(dataclasses.replace(cfg, integrator_rate_hz=REFERENCE_RATE_HZ), pwm)
+    got = run_pwm(cfg, pwm)
+    # the manoeuvre is aggressive (large attitude excursions, yaw swept over more than 90°,
+    # metres travelled) and stays submerged and away from the Euler-angle singularity
+    assert np.max(np.abs(ref[:, 3])) > math.radians(20.0)
+    assert math.radians(20.0) < np.max(np.abs(ref[:, 4])) < math.radians(80.0)
+    assert np.ptp(np.unwrap(ref[:, 5])) > math.radians(90.0)
+    assert np.ptp(ref[:, 0]) > 5.0 and np.min(ref[:, 2]) > 1.0
+    pos_err_m = float(np.max(np.linalg.norm(got[:, :3] - ref[:, :3], axis=1)))
+    att_err_rad = max(attitude_error_rad(a, b) for a, b in zip(got, ref, strict=True))
+    pos_max, att_max = ACCURACY_MAX[vehicle]
+    assert pos_max <= 1e-3 and att_max <= 1e-4  # the required bounds
+    assert pos_err_m < pos_max
+    assert att_err_rad < att_max
