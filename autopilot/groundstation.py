@@ -278,13 +278,11 @@ class GroundStation:
 
     def _gains(self, axis: str) -> object:
         """The current controller's parameters for ``axis``, assembled from the store."""
-        s = self.store
-        getters = {"rac": s.rac_params, "pid": s.pid_params, "npdgb": s.npdgb_params}
-        return getters[self.vehicle.core.controller_name](axis)
+        return self.store.gains(self.vehicle.core.controller_name, axis)
 
     def _apply_controller_gains(self) -> None:
         ap = self.vehicle.config.autopilot
-        section = {"rac": ap.rac, "pid": ap.pid, "npdgb": ap.npdgb}[self.vehicle.core.controller_name]
+        section = getattr(ap, self.vehicle.core.controller_name)
         for axis in section:
             try:
                 self.vehicle.core.controller.set_axis_params(axis, self._gains(axis))

@@ -105,6 +105,27 @@ autopilot:
     roll:  {kp: 2.5, kd: 0.5, sat_p: 2.0, sat_d: 2.0}
     pitch: {kp: 2.5, kd: 0.5, sat_p: 2.0, sat_d: 2.0}
     yaw:   {kp: 8.0, kd: 3.0, sat_p: 9.0, sat_d: 9.0}
+  # Fixed-gain sliding mode (autopilot/control/smc.py): the RAC with Gamma = 0. beta and sigma0
+  # are the RAC's; K on z is the best of 50..200 N on paper-reference, S1-C1 and S2 whose control
+  # energy is within 20 % of the least (bench/tune_gains.py's rule); on the rotations K is the
+  # RAC's floor lambda, where its Lambda sits in flight.
+  smc:
+    x:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    y:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    z:     {K: 150.0, beta: 3.0, sigma0: 3.0}
+    roll:  {K: 0.25,  beta: 1.0, sigma0: 10.0}
+    pitch: {K: 0.25,  beta: 1.0, sigma0: 10.0}
+    yaw:   {K: 2.0,   beta: 3.0, sigma0: 2.0}
+  # ArduSub 4.x's cascades (autopilot/control/ardusub.py) with ArduSub's default gains in SI;
+  # every key is optional. authority (N or N*m at output 1.0) comes from the thruster layout:
+  # here x 112.9, y 112.9, z 159.6 N, roll 34.8, pitch 19.2, yaw 30.1 N*m.
+  ardusub:
+    x:     {}
+    y:     {}
+    z:     {}
+    roll:  {}
+    pitch: {}
+    yaw:   {}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05

@@ -99,6 +99,27 @@ autopilot:
     roll:  {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
     pitch: {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
     yaw:   {kp: 40.0, kd: 12.0, sat_p: 12.0, sat_d: 9.0}
+  # Fixed-gain sliding mode (autopilot/control/smc.py): the RAC with Gamma = 0. beta and sigma0
+  # are the RAC's; K on z is the best of 50..300 N on paper-reference, S1-C1 and S2 whose control
+  # energy is within 20 % of the least (bench/tune_gains.py's rule); on the rotations K is the
+  # RAC's floor lambda, where its Lambda sits in flight (shared/docs/findings.md).
+  smc:
+    x:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    y:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    z:     {K: 200.0, beta: 3.0, sigma0: 3.0}
+    roll:  {K: 1.0,   beta: 1.0, sigma0: 10.0}
+    pitch: {K: 1.0,   beta: 1.0, sigma0: 10.0}
+    yaw:   {K: 8.0,   beta: 3.0, sigma0: 3.0}
+  # ArduSub 4.x's cascades (autopilot/control/ardusub.py) with ArduSub's default gains in SI;
+  # every key is optional. authority (N or N*m at output 1.0) comes from the thruster layout:
+  # here x 33.2, y 16.6, z 49.8 N, roll 6.64, pitch 7.47, yaw 9.63 N*m.
+  ardusub:
+    x:     {}
+    y:     {}
+    z:     {}
+    roll:  {}
+    pitch: {}
+    yaw:   {}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05

@@ -18,6 +18,7 @@ import pytest
 from pymavlink.dialects.v10 import common as mav1
 from pymavlink.dialects.v20 import common as mav
 
+from autopilot.gcs.params import CTRL_TYPE_VALUES
 from autopilot.mission_runner import MissionItem
 from tests.gcs_helpers import (
     TIMEOUT_S,
@@ -200,7 +201,12 @@ PARAM_CASES = [
     pytest.param("MOT_PWM_MIN", 1234.5, "MOT_PWM_MIN: 1234.5 is not a whole number", id="integer-not-whole"),
     pytest.param("MOT_PWM_MIN", 1000.0, "MOT_PWM_MIN: 1000 below min 1100", id="pwm-below-min"),
     pytest.param("FS_GCS_ENABLE", 1.5, "FS_GCS_ENABLE: 1.5 not one of 0, 1, 2, 3", id="enum-not-listed"),
-    pytest.param("CTRL_TYPE", 7.0, "CTRL_TYPE: 7 not one of 0, 1, 2", id="controller-7"),
+    pytest.param(
+        "CTRL_TYPE",
+        9.0,
+        f"CTRL_TYPE: 9 not one of {', '.join(str(v) for v, _ in CTRL_TYPE_VALUES)}",
+        id="controller-9",
+    ),
     pytest.param("RAC_Z_LMIN", _lmin_above_lmax, None, id="lmin-above-lmax"),
     pytest.param("RAC_Z_LMAX", _lmax_below_lmin, None, id="lmax-below-lmin"),
 ]

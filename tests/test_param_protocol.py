@@ -228,6 +228,16 @@ def test_set_accepted_is_echoed_to_everyone(
     assert ParamStore(SPECS, tmp_path / "params.json").get("RAC_Z_GAMMA") == 300.0
 
 
+def test_set_a_baseline_gain(server: ParamServer, store: ParamStore, wire: Wire) -> None:
+    m = wire.to_gcs(server.handle(wire.to_vehicle(read_name("SMC_Z_K")), GCS, 0.0)[0])
+    assert (m.param_id, m.param_value) == ("SMC_Z_K", VEHICLE.autopilot.smc["z"].K)
+    out = server.handle(wire.to_vehicle(param_set("ADS_Z_VEL_P", 4.0)), GCS, 0.0)
+    assert kinds(out) == ["PARAM_VALUE"]
+    assert (wire.to_gcs(out[0]).param_id, wire.to_gcs(out[0]).param_value) == ("ADS_Z_VEL_P", 4.0)
+    assert store.gains("ardusub", "z").vel_p == 4.0
+    assert store.take_changes() == [("ADS_Z_VEL_P", 4.0)]
+
+
 def test_set_broadcast_component_is_accepted(server: ParamServer, store: ParamStore, wire: Wire) -> None:
     out = server.handle(wire.to_vehicle(param_set("PID_Z_KP", 250.0, tc=0), QGC), QGC, 0.0)
     assert kinds(out) == ["PARAM_VALUE"] and store.get("PID_Z_KP") == 250.0

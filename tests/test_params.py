@@ -64,6 +64,8 @@ def test_defaults_come_from_the_config() -> None:
         assert s.rac_params(axis) == cfg.rac[axis]
         assert s.pid_params(axis) == cfg.pid[axis]
         assert s.npdgb_params(axis) == cfg.npdgb[axis]
+        assert s.gains("smc", axis) == cfg.smc[axis]
+        assert s.gains("ardusub", axis) == cfg.ardusub[axis]
     assert s.trajectory_limits() == cfg.trajectory
     assert s.controller() == cfg.controller
     assert s.get("MAX_DEPTH") == cfg.max_depth_m
@@ -134,6 +136,9 @@ def test_param_group() -> None:
     assert param_group("RAC_PITCH_G_FLR") == ("rac", "pitch")
     assert param_group("PID_Z_KP") == ("pid", "z")
     assert param_group("NPD_YAW_SATD") == ("npdgb", "yaw")
+    assert param_group("SMC_Z_K") == ("smc", "z")
+    assert param_group("ADS_Z_VEL_P") == ("ardusub", "z")
+    assert param_group("ADS_PIT_RAT_IMAX") == ("ardusub", "pitch")
     assert param_group("CTRL_TYPE") == ("controller", None)
     assert param_group("TRAJ_SPD_MAX") == ("trajectory", None)
     assert param_group("MAX_DEPTH") == ("pilot", None)
@@ -183,6 +188,21 @@ def test_integer_values_are_stored_whole() -> None:
     assert s.set("MOT_PWM_MIN", 1200.0).ok and s.get("MOT_PWM_MIN") == 1200.0
 
 
+def test_baseline_gains_and_controller_choice() -> None:
+    s = store()
+    assert s.set("SMC_Z_K", 123.0).ok
+    assert s.gains("smc", "z") == dataclasses.replace(VEHICLE.autopilot.smc["z"], K=123.0)
+    assert s.set("ADS_Z_VEL_P", 4.0).ok
+    assert s.gains("ardusub", "z") == dataclasses.replace(VEHICLE.autopilot.ardusub["z"], vel_p=4.0)
+    assert s.take_changes() == [("SMC_Z_K", 123.0), ("ADS_Z_VEL_P", 4.0)]
+    # the rotations' rate loop is ATC_RAT_<AX>; they have no acceleration stage to tune
+    assert "ADS_YAW_RAT_P" in s and "ADS_YAW_ACC_P" not in s
+    assert s.gains("ardusub", "yaw") == VEHICLE.autopilot.ardusub["yaw"]
+    assert s.set("CTRL_TYPE", 3).ok and s.controller() == "smc"
+    assert s.set("CTRL_TYPE", 4).ok and s.controller() == "ardusub"
+    assert dict(P.CTRL_TYPE_VALUES)[3] == "SMC" and dict(P.CTRL_TYPE_VALUES)[4] == "ARDUSUB"
+
+
 def test_a_float32_rounded_bound_is_accepted_and_clamped() -> None:
     s = store()
     f32 = P._f32(3.14)
@@ -206,7 +226,7 @@ def test_a_float32_rounded_bound_is_accepted_and_clamped() -> None:
         ("MOT_PWM_MIN", 1200.5, "MOT_PWM_MIN: 1200.5 is not a whole number"),
         ("SYSID_THISMAV", 255.0, "SYSID_THISMAV: 255 above max 254"),
         ("MOT_1_DIRECTION", 0.0, "MOT_1_DIRECTION: 0 not one of 1, -1"),
-        ("CTRL_TYPE", 3.0, "CTRL_TYPE: 3 not one of 0, 1, 2"),
+        ("CTRL_TYPE", 9.0, f"CTRL_TYPE: 9 not one of {', '.join(str(v) for v, _ in P.CTRL_TYPE_VALUES)}"),
         ("FS_LEAK_ENABLE", 0.5, "FS_LEAK_ENABLE: 0.5 not one of 0, 1, 2"),
         ("MOT_PWM_MIN", 1500.0, "MOT_PWM_MIN: 1500 above max 1450"),
         ("MOT_PWM_MAX", 1000.0, "MOT_PWM_MAX: 1000 below min 1550"),

@@ -21,22 +21,26 @@ import os
 import struct
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
+from typing import Any
 
 from pymavlink.dialects.v20 import common
 
 from autopilot.config import (
     AXES,
     CONTROLLERS,
+    ArdusubAxisParams,
     AutopilotConfig,
     NpdgbAxisParams,
     PidAxisParams,
     RacAxisParams,
+    SmcAxisParams,
     ThrusterConfig,
     TrajectoryLimits,
 )
+from autopilot.control.ardusub import ARDUSUB_DEFAULTS, TRANSLATION
 
 log = logging.getLogger(__name__)
 
@@ -184,10 +188,62 @@ RAC_FIELDS: Mapping[str, str] = {
 
 PID_FIELDS: Mapping[str, str] = {"kp": "KP", "ki": "KI", "kd": "KD", "i_max": "IMAX"}
 NPDGB_FIELDS: Mapping[str, str] = {"kp": "KP", "kd": "KD", "sat_p": "SATP", "sat_d": "SATD"}
+SMC_FIELDS: Mapping[str, str] = {"K": "K", "beta": "BETA", "sigma0": "SIG0"}
 
-CTRL_TYPE_VALUES: tuple[tuple[int, str], ...] = ((0, "RAC"), (1, "NPDGB"), (2, "PID"))
-_CTRL_CODE = {"rac": 0, "npdgb": 1, "pid": 2}
-assert set(_CTRL_CODE) == set(CONTROLLERS)
+ARDUSUB_AXIS_CODES: Mapping[str, str] = {
+    "x": "X",
+    "y": "Y",
+    "z": "Z",
+    "roll": "RLL",
+    "pitch": "PIT",
+    "yaw": "YAW",
+}
+"""ArduSub's own axis codes (ATC_RAT_RLL_P), so ``ADS_PIT_RAT_IMAX`` fits in 16 characters."""
+
+ARDUSUB_TRANSLATION_FIELDS: Mapping[str, str] = {
+    "pos_p": "POS_P",
+    "accel_max": "AMAX",
+    "vel_p": "VEL_P",
+    "vel_i": "VEL_I",
+    "vel_d": "VEL_D",
+    "vel_imax": "VEL_IMAX",
+    "vel_flt_t_hz": "VEL_FLTT",
+    "vel_flt_e_hz": "VEL_FLTE",
+    "vel_flt_d_hz": "VEL_FLTD",
+    "acc_p": "ACC_P",
+    "acc_i": "ACC_I",
+    "acc_d": "ACC_D",
+    "acc_imax": "ACC_IMAX",
+    "acc_flt_e_hz": "ACC_FLTE",
+    "acc_flt_d_hz": "ACC_FLTD",
+    "authority": "AUTH",
+}
+"""ArdusubAxisParams field → suffix on x, y, z (``ADS_Z_VEL_P`` ≙ PSC_VELZ_P)."""
+ARDUSUB_ROTATION_FIELDS: Mapping[str, str] = {
+    "pos_p": "ANG_P",
+    "accel_max": "AMAX",
+    "vel_p": "RAT_P",
+    "vel_i": "RAT_I",
+    "vel_d": "RAT_D",
+    "vel_imax": "RAT_IMAX",
+    "vel_flt_t_hz": "RAT_FLTT",
+    "vel_flt_e_hz": "RAT_FLTE",
+    "vel_flt_d_hz": "RAT_FLTD",
+    "authority": "AUTH",
+}
+"""… on roll, pitch, yaw (``ADS_YAW_RAT_P`` ≙ ATC_RAT_YAW_P); the acceleration stage is unused."""
+
+CTRL_TYPES: Mapping[str, tuple[int, str]] = {
+    "rac": (0, "RAC"),
+    "npdgb": (1, "NPDGB"),
+    "pid": (2, "PID"),
+    "smc": (3, "SMC"),
+    "ardusub": (4, "ARDUSUB"),
+}
+"""Controller (config name) → its CTRL_TYPE value and label; a new law takes the next number."""
+assert set(CTRL_TYPES) <= set(CONTROLLERS)
+_CTRL_CODE: Mapping[str, int] = {name: code for name, (code, _) in CTRL_TYPES.items()}
+CTRL_TYPE_VALUES: tuple[tuple[int, str], ...] = tuple(sorted(CTRL_TYPES.values()))
 
 FS_ACTION_VALUES: tuple[tuple[int, str], ...] = ((0, "disabled"), (1, "warn only"), (2, "surface"))
 """Leak and battery failsafe actions (ArduSub FS_LEAK_ENABLE numbering)."""
@@ -220,6 +276,19 @@ def pid_name(axis: str, field: str) -> str:
 
 def npdgb_name(axis: str, field: str) -> str:
     return f"NPD_{AXIS_CODES[axis]}_{NPDGB_FIELDS[field]}"
+
+
+def smc_name(axis: str, field: str) -> str:
+    return f"SMC_{AXIS_CODES[axis]}_{SMC_FIELDS[field]}"
+
+
+def ardusub_fields(axis: str) -> Mapping[str, str]:
+    """The ArdusubAxisParams fields exposed on ``axis`` and their suffixes."""
+    return ARDUSUB_TRANSLATION_FIELDS if TRANSLATION[AXES.index(axis)] else ARDUSUB_ROTATION_FIELDS
+
+
+def ardusub_name(axis: str, field: str) -> str:
+    return f"ADS_{ARDUSUB_AXIS_CODES[axis]}_{ardusub_fields(axis)[field]}"
 
 
 def motor_direction_name(n: int) -> str:
@@ -362,33 +431,130 @@ def _npdgb_specs(axis: str, p: NpdgbAxisParams) -> list[ParamSpec]:
     ]
 
 
+def _smc_specs(axis: str, p: SmcAxisParams) -> list[ParamSpec]:
+    rot = axis in _ROTATION
+    tau = "N·m" if rot else "N"
+    err = "rad" if rot else "m"
+    a = axis
+    return [
+        _real(smc_name(a, "K"), p.K, 0.001, 5000.0, tau, f"SMC {a}: fixed gain K of K tanh(σ0 σ)"),
+        _real(smc_name(a, "beta"), p.beta, 0.001, 100.0, "1/s", f"SMC {a}: sliding-surface slope β (eq. 12)"),
+        _real(
+            smc_name(a, "sigma0"), p.sigma0, 0.01, 1000.0, f"s/{err}", f"SMC {a}: slope σ0 of the smooth sign"
+        ),
+    ]
+
+
+def _ardusub_specs(axis: str, p: ArdusubAxisParams) -> list[ParamSpec]:
+    """ArduSub's cascade on ``axis``; each description names the ArduSub parameter it mirrors."""
+    a = axis
+    if TRANSLATION[AXES.index(axis)]:
+        ax = "Z" if axis == "z" else "XY"
+        outer, vel, stage = f"position P (PSC_POS{ax}_P)", f"PSC_VEL{ax}_", "velocity"
+        fltt = "ArduSub has none here"
+        u_acc = "m/s²"
+        # the velocity PID maps m/s to m/s²
+        u_vel, imax_hi = ("1/s", "1/s²", "", "m/s²"), 50.0
+    else:
+        code = ARDUSUB_AXIS_CODES[axis]
+        outer, vel, stage = f"angle P (ATC_ANG_{code}_P)", f"ATC_RAT_{code}_", "rate"
+        fltt = f"ATC_RAT_{code}_FLTT"
+        u_acc = "rad/s²"
+        # the rate PID maps rad/s to the output −1..1
+        u_vel, imax_hi = ("s/rad", "1/rad", "s²/rad", ""), 1.0
+    rows: list[tuple[str, float, float, str, str]] = [
+        ("pos_p", 0.0, 20.0, "1/s", outer),
+        ("accel_max", 0.0, 50.0, u_acc, "sqrt_controller acceleration limit (0: linear)"),
+        ("vel_p", 0.0, 50.0, u_vel[0], f"{stage} P ({vel}P)"),
+        ("vel_i", 0.0, 50.0, u_vel[1], f"{stage} I ({vel}I)"),
+        ("vel_d", 0.0, 10.0, u_vel[2], f"{stage} D ({vel}D)"),
+        ("vel_imax", 0.0, imax_hi, u_vel[3], f"{stage} integrator clamp ({vel}IMAX)"),
+        ("vel_flt_t_hz", 0.0, 100.0, "Hz", f"{stage} target filter, 0 off ({fltt})"),
+        ("vel_flt_e_hz", 0.0, 100.0, "Hz", f"{stage} error filter, 0 off ({vel}FLTE)"),
+        ("vel_flt_d_hz", 0.0, 100.0, "Hz", f"{stage} derivative filter, 0 off ({vel}FLTD)"),
+    ]
+    if TRANSLATION[AXES.index(axis)]:
+        if axis == "z":
+            ref = {k: f" (PSC_ACCZ_{k}{x})" for k, x in (("P", " × 0.1"), ("I", " × 0.1"), ("D", " × 0.1"))}
+            ref |= {"IMAX": " (PSC_ACCZ_IMAX × 0.001; in effect ≥ hover 0.5)"}
+            ref |= {k: f" (PSC_ACCZ_{k})" for k in ("FLTE", "FLTD")}
+        else:  # this project's a/g stage (autopilot.control.ardusub): no ArduSub counterpart
+            ref = dict.fromkeys(("P", "I", "D", "IMAX", "FLTE", "FLTD"), " (x/y: the a/g stage)")
+        rows += [
+            ("acc_p", 0.0, 1.0, "s²/m", f"acceleration P, throttle per m/s²{ref['P']}"),
+            ("acc_i", 0.0, 1.0, "s/m", f"acceleration I{ref['I']}"),
+            ("acc_d", 0.0, 1.0, "s³/m", f"acceleration D{ref['D']}"),
+            ("acc_imax", 0.0, 1.0, "", f"acceleration integrator clamp, throttle{ref['IMAX']}"),
+            ("acc_flt_e_hz", 0.0, 100.0, "Hz", f"acceleration error filter, 0 off{ref['FLTE']}"),
+            ("acc_flt_d_hz", 0.0, 100.0, "Hz", f"acceleration derivative filter, 0 off{ref['FLTD']}"),
+        ]
+    tau = "N·m" if axis in _ROTATION else "N"
+    rows.append(("authority", 0.001, 5000.0, tau, "τ at output 1.0 (default: from the thruster layout)"))
+    return [
+        _real(ardusub_name(a, f), getattr(p, f), lo, hi, units, f"ArduSub {a}: {text}")
+        for f, lo, hi, units, text in rows
+    ]
+
+
+@dataclass(frozen=True)
+class GainTable:
+    """How one control law's per-axis parameters become ground-station parameters."""
+
+    prefix: str
+    """head of every name: ``<prefix>_<axis code>_<suffix>`` (``param_group`` reads it back)."""
+    fields: Callable[[str], Mapping[str, str]]
+    """axis → {parameter-dataclass field: name suffix}, the fields exposed on that axis."""
+    specs: Callable[[str, Any], list[ParamSpec]]
+    """(axis, the config's parameters for it) → its ParamSpecs, in ``fields`` order."""
+    build: Callable[[str, dict[str, float]], object]
+    """(axis, {field: current value}) → the parameter dataclass the controller takes."""
+    axis_codes: Mapping[str, str] = field(default_factory=lambda: AXIS_CODES)
+
+    def name(self, axis: str, field: str) -> str:
+        return f"{self.prefix}_{self.axis_codes[axis]}_{self.fields(axis)[field]}"
+
+
+GAIN_TABLES: Mapping[str, GainTable] = {
+    "rac": GainTable("RAC", lambda a: RAC_FIELDS, _rac_specs, lambda a, v: RacAxisParams(**v)),
+    "pid": GainTable("PID", lambda a: PID_FIELDS, _pid_specs, lambda a, v: PidAxisParams(**v)),
+    "npdgb": GainTable("NPD", lambda a: NPDGB_FIELDS, _npdgb_specs, lambda a, v: NpdgbAxisParams(**v)),
+    "smc": GainTable("SMC", lambda a: SMC_FIELDS, _smc_specs, lambda a, v: SmcAxisParams(**v)),
+    # the acceleration stage of a rotation axis is not exposed: ArduSub's defaults fill it
+    "ardusub": GainTable(
+        "ADS",
+        ardusub_fields,
+        _ardusub_specs,
+        lambda a, v: replace(ARDUSUB_DEFAULTS[a], **v),
+        ARDUSUB_AXIS_CODES,
+    ),
+}
+"""Every controller whose gains the ground station can tune, in parameter-table order (the config
+section and the controller name are the key). A new law adds one entry and one CTRL_TYPE code."""
+
+
 def build_param_table(cfg: AutopilotConfig, thrusters: ThrusterConfig) -> list[ParamSpec]:
     """Every parameter, defaults from the loaded config, in a stable order.
 
-    Controller gains exist only for the axes the config tunes. Order: controller choice, RAC,
-    PID, NPDGB (axes in η order, fields in dataclass order), trajectory, pilot, failsafes,
-    motors, system.
+    Controller gains exist only for the axes the config tunes. Order: controller choice, the
+    controllers' gains in ``GAIN_TABLES`` order (RAC, PID, NPDGB, SMC, ArduSub; axes in η order,
+    fields in dataclass order), trajectory, pilot, failsafes, motors, system.
     """
     specs: list[ParamSpec] = [
         _int(
             "CTRL_TYPE",
             _CTRL_CODE[cfg.controller],
             0,
-            2,
+            max(_CTRL_CODE.values()),
             "",
             "Controller flown on every axis",
             values=CTRL_TYPE_VALUES,
         )
     ]
-    for axis in AXES:
-        if axis in cfg.rac:
-            specs += _rac_specs(axis, cfg.rac[axis])
-    for axis in AXES:
-        if axis in cfg.pid:
-            specs += _pid_specs(axis, cfg.pid[axis])
-    for axis in AXES:
-        if axis in cfg.npdgb:
-            specs += _npdgb_specs(axis, cfg.npdgb[axis])
+    for controller, table in GAIN_TABLES.items():
+        section: Mapping[str, Any] = getattr(cfg, controller)
+        for axis in AXES:
+            if axis in section:
+                specs += table.specs(axis, section[axis])
 
     t = cfg.trajectory
     specs += [
@@ -527,17 +693,16 @@ def standard_constraints(names: Iterable[str]) -> list[Constraint]:
 
 
 def param_group(name: str) -> tuple[str, str | None]:
-    """What a parameter feeds: ("rac"|"pid"|"npdgb", axis) or (group, None).
+    """What a parameter feeds: (controller, axis) for gains, e.g. ("rac", "z"), or (group, None).
 
     Groups: "controller" (CTRL_TYPE), "trajectory", "pilot", "failsafe", "motors", "system".
     Lets the composition root rebuild only what a change touches.
     """
-    codes = {v: k for k, v in AXIS_CODES.items()}
     head, _, rest = name.partition("_")
-    kinds = {"RAC": "rac", "PID": "pid", "NPD": "npdgb"}
-    if head in kinds:
-        axis_code = rest.split("_", 1)[0]
-        return kinds[head], codes.get(axis_code)
+    for controller, table in GAIN_TABLES.items():
+        if head == table.prefix:
+            codes = {v: k for k, v in table.axis_codes.items()}
+            return controller, codes.get(rest.split("_", 1)[0])
     if name == "CTRL_TYPE":
         return "controller", None
     if head == "TRAJ":
@@ -707,21 +872,27 @@ class ParamStore:
 
     # ------------------------------------------------------------------ assembled values
 
+    def gains(self, controller: str, axis: str) -> Any:
+        """Current parameters of ``controller`` on ``axis``, the dataclass its law takes
+        (KeyError if the config has none for that axis, or the law has no gain table)."""
+        table = GAIN_TABLES[controller]
+        return table.build(axis, {f: self._values[table.name(axis, f)] for f in table.fields(axis)})
+
     def rac_params(self, axis: str) -> RacAxisParams:
         """Current RAC parameters of ``axis`` (KeyError if the config has no RAC for it)."""
-        return RacAxisParams(**{f: self._values[rac_name(axis, f)] for f in RAC_FIELDS})
+        return self.gains("rac", axis)  # type: ignore[no-any-return]
 
     def pid_params(self, axis: str) -> PidAxisParams:
-        return PidAxisParams(**{f: self._values[pid_name(axis, f)] for f in PID_FIELDS})
+        return self.gains("pid", axis)  # type: ignore[no-any-return]
 
     def npdgb_params(self, axis: str) -> NpdgbAxisParams:
-        return NpdgbAxisParams(**{f: self._values[npdgb_name(axis, f)] for f in NPDGB_FIELDS})
+        return self.gains("npdgb", axis)  # type: ignore[no-any-return]
 
     def trajectory_limits(self) -> TrajectoryLimits:
         return TrajectoryLimits(**{f: self._values[n] for f, n in TRAJECTORY_FIELDS.items()})
 
     def controller(self) -> str:
-        """CTRL_TYPE as the config spells it: "rac", "npdgb" or "pid"."""
+        """CTRL_TYPE as the config spells it ("rac", "npdgb", "pid", "smc", "ardusub")."""
         code = int(self._values["CTRL_TYPE"])
         return next(k for k, v in _CTRL_CODE.items() if v == code)
 
@@ -841,7 +1012,9 @@ def render_markdown(specs: Sequence[ParamSpec], vehicle: str = "leonard") -> str
         "  `<state_dir>/params.json` and apply from the next control step; a corrupt file means",
         "  defaults. Parameters marked *restart* take effect after a restart.",
         "- **Units.** τ is in N on x, y, z and N·m on roll, pitch, yaw; σ = ė + β e (eq. 12) in",
-        "  m/s or rad/s.",
+        "  m/s or rad/s. `ADS_*` are ArduSub's gains in SI (`autopilot/control/ardusub.py` lists the",
+        "  conversions): throttle is ArduSub's 0..1 scale around the 0.5 neutral, so ±0.5 is full",
+        "  thrust, and `ADS_<AX>_AUTH` is the force or moment at full output.",
         "",
         "| name | default | range | units | type | description |",
         "|---|---|---|---|---|---|",
