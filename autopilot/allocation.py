@@ -11,6 +11,15 @@ layout whose vertical thrusters serve only z, roll and pitch and whose horizonta
 y and yaw (Leonard, BlueROV1), a saturated yaw no longer steals depth authority, and each
 block's own τ keeps its direction. On a fully coupled layout there is one block, and this is
 the plain uniform scaling of the whole demand.
+
+Within a block, axes may have priorities (PX4's allocator desaturates in a fixed axis order
+too). τ is split by level, τ = τ₀ + τ₁ (level 0 first); f = s₀ T⁺τ₀ + s₁ T⁺τ₁, with s₀ the
+largest scale in (0, 1] that keeps level 0 alone feasible and s₁ the largest that then fits
+level 1 into the headroom left. The default (``DEFAULT_PRIORITY``) puts roll and pitch last: on a
+passively stable ROV a few degrees of pitch matter less than depth, and a pitch demand that
+cancels a shifted centre of gravity must not take the vertical thrusters away from depth (or
+freeze depth's adaptation through its saturation flag). With every axis on one level this is
+the uniform scaling above.
 """
 
 from __future__ import annotations
@@ -20,7 +29,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.config import ThrusterConfig
+
 _RANK_TOL = 1e-6
+DEFAULT_PRIORITY: tuple[int, ...] = (0, 0, 0, 1, 1, 0)
+"""Level per axis (x y z roll pitch yaw), 0 served first: roll and pitch yield to the rest."""
 
 
 @dataclass
@@ -38,7 +51,13 @@ class AllocationResult:
 class Allocator:
     """Pseudo-inverse allocation with direction-preserving scaling."""
 
-    def __init__(self, T: np.ndarray, f_min_n: np.ndarray, f_max_n: np.ndarray) -> None:
+    def __init__(
+        self,
+        T: np.ndarray,
+        f_min_n: np.ndarray,
+        f_max_n: np.ndarray,
+        priority: tuple[int, ...] | None = None,
+    ) -> None:
         T = np.array(T, dtype=float)
         if T.ndim != 2 or T.shape[0] != 6:
             raise ValueError(f"effectiveness matrix must be 6×N, got shape {T.shape}")
@@ -65,6 +84,11 @@ class Allocator:
         self._Tp_rows = self.T_pinv.tolist()
         self._lo = f_min.tolist()
         self._hi = f_max.tolist()
+        levels = (0,) * 6 if priority is None else tuple(int(p) for p in priority)
+        if len(levels) != 6 or any(p not in (0, 1) for p in levels):
+            raise ValueError(f"priority must give level 0 or 1 for each of the 6 axes, got {priority!r}")
+        self.priority = levels
+        self._low = [i for i in range(6) if levels[i] == 1]
         self.blocks = decoupled_blocks(self.T_pinv)
         self._block_of_thruster = [0] * n
         for b, (_, thrusters) in enumerate(self.blocks):
@@ -72,7 +96,7 @@ class Allocator:
                 self._block_of_thruster[i] = b
 
     def allocate(self, tau: np.ndarray) -> AllocationResult:
-        """f = s T⁺ τ with s = min(1, min over violating thrusters of limit_i / f_i)."""
+        """f = s₀ T⁺τ₀ + s₁ T⁺τ₁ per block, each s the largest in (0, 1] that stays feasible."""
         t = np.asarray(tau, dtype=float)
         if t.shape != (6,):
             raise ValueError(f"tau must have shape (6,), got {t.shape}")
@@ -80,28 +104,46 @@ class Allocator:
         if not all(math.isfinite(x) for x in tl):
             # Never let NaN reach a thruster: neutral, and every axis undelivered.
             return AllocationResult(np.zeros(self.n), np.zeros(6), 0.0, np.ones(6, dtype=bool))
-        t0, t1, t2, t3, t4, t5 = tl
-        f = [r[0] * t0 + r[1] * t1 + r[2] * t2 + r[3] * t3 + r[4] * t4 + r[5] * t5 for r in self._Tp_rows]
+        high = list(tl)
+        for i in self._low:
+            high[i] = 0.0
+        f = self._pinv(high)
+        lo_lim, hi_lim, block_of = self._lo, self._hi, self._block_of_thruster
         scales = [1.0] * len(self.blocks)
-        for fi, lo, hi, b in zip(f, self._lo, self._hi, self._block_of_thruster, strict=True):
+        for fi, lo, hi, b in zip(f, lo_lim, hi_lim, block_of, strict=True):
             if fi > hi:
                 scales[b] = min(scales[b], hi / fi)
             elif fi < lo:
                 scales[b] = min(scales[b], lo / fi)
         s = min(scales)
         if s < 1.0:
-            # Clip only guards the last ulp of rounding; the scale already makes f feasible.
-            f_arr = np.array(
-                [
-                    min(hi, max(lo, fi * scales[b]))
-                    for fi, lo, hi, b in zip(f, self._lo, self._hi, self._block_of_thruster, strict=True)
-                ]
-            )
+            f = [fi * scales[b] for fi, b in zip(f, block_of, strict=True)]
+        if self._low and any(tl[i] != 0.0 for i in self._low):
+            low = [0.0] * 6
+            for i in self._low:
+                low[i] = tl[i]
+            g = self._pinv(low)
+            s_low = [1.0] * len(self.blocks)
+            for fi, gi, lo, hi, b in zip(f, g, lo_lim, hi_lim, block_of, strict=True):
+                # headroom left by level 0 (≥ 0: level 0 alone is feasible)
+                if gi > 0.0 and fi + gi > hi:
+                    s_low[b] = min(s_low[b], max(hi - fi, 0.0) / gi)
+                elif gi < 0.0 and fi + gi < lo:
+                    s_low[b] = min(s_low[b], min(lo - fi, 0.0) / gi)
+            f = [fi + gi * s_low[b] for fi, gi, b in zip(f, g, block_of, strict=True)]
+            s = min(s, *s_low)
+        if s < 1.0:
+            # Clip only guards the last ulp of rounding; the scales already make f feasible.
+            f_arr = np.array([min(hi, max(lo, fi)) for fi, lo, hi in zip(f, lo_lim, hi_lim, strict=True)])
             achieved = self.T @ f_arr
             tol = 1e-9 * max(1.0, max(abs(x) for x in tl))
             return AllocationResult(f_arr, achieved, s, np.abs(t - achieved) > tol)
         f_arr = np.array(f)
         return AllocationResult(f_arr, self.T @ f_arr, 1.0, np.zeros(6, dtype=bool))
+
+    def _pinv(self, t: list[float]) -> list[float]:
+        t0, t1, t2, t3, t4, t5 = t
+        return [r[0] * t0 + r[1] * t1 + r[2] * t2 + r[3] * t3 + r[4] * t4 + r[5] * t5 for r in self._Tp_rows]
 
 
 def decoupled_blocks(T_pinv: np.ndarray, tol: float = 1e-9) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
@@ -129,3 +171,31 @@ def decoupled_blocks(T_pinv: np.ndarray, tol: float = 1e-9) -> list[tuple[tuple[
         axes, thrusters = groups.setdefault(find(node), ([], []))
         (axes if node < 6 else thrusters).append(node if node < 6 else node - 6)
     return [(tuple(a), tuple(t)) for a, t in groups.values() if t]
+
+
+def axis_authority(thrusters: ThrusterConfig, axis: int) -> float:
+    """The largest pure force (N) or torque (N·m) along body ``axis`` (0..5, η order) that
+    f = T⁺τ delivers within the thrust limits, in the weaker of the two directions.
+
+    This is what the allocator can give one axis alone: with c = T⁺ e_axis, the scale s at which
+    the first thruster reaches its forward or reverse limit (in either direction of τ).
+    Geometry, curve and each thruster's efficiency (1 in the autopilot's own thruster table;
+    a plant file may say less); used to scale disturbances and baselines to a vehicle and to
+    tell a campaign which plants can hold a scenario at all.
+    """
+    if not 0 <= axis < 6:
+        raise ValueError(f"axis must be in 0..5 (x y z roll pitch yaw), got {axis!r}")
+    T = thrusters.effectiveness_matrix()
+    c = (T.T @ np.linalg.inv(T @ T.T))[:, axis]
+    best = math.inf
+    for ci, t in zip(c.tolist(), thrusters.layout, strict=True):
+        if abs(ci) < 1e-12:
+            continue
+        # a plant's weakened thruster (efficiency < 1) reaches its limit sooner
+        f_max = float(thrusters.curve.max_forward_n) * t.efficiency
+        f_min = -float(thrusters.curve.max_reverse_n) * t.efficiency
+        # +τ: ci·s within [f_min, f_max]; −τ: −ci·s within it
+        up = f_max / ci if ci > 0 else f_min / ci
+        down = -f_min / ci if ci > 0 else -f_max / ci
+        best = min(best, up, down)
+    return best

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -79,6 +79,9 @@ class ThrusterSpec:
     position_m: tuple[float, float, float]
     direction: tuple[float, float, float]
     """unit vector of positive (forward) thrust in the body frame."""
+    efficiency: float = 1.0
+    """ε in (0, 1.5]: the SITL plant delivers ε × the curve's thrust (a weakened or fouled
+    thruster, τ = T diag(ε) f); the autopilot's allocator always assumes ε = 1."""
 
 
 @dataclass(frozen=True)
@@ -158,7 +161,8 @@ class PlantConfig:
     surface_band_m: float = 0.1
     """height over which buoyancy falls to zero as the hull leaves the water (estimate)."""
     current_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    integrator_rate_hz: float = 400.0
+    integrator_rate_hz: float = 40.0
+    """RK4 steps per second (the dynamics are slow; see ``sitl.plant``), 20 … 10000."""
 
     @property
     def weight_n(self) -> float:
@@ -182,6 +186,15 @@ class RacAxisParams:
 
 
 @dataclass(frozen=True)
+class RaciAxisParams(RacAxisParams):
+    """RAC plus an adaptive bias and leakage on Λ (autopilot.control.raci)."""
+
+    Gamma_b: float = 0.0  # Γb, bias adaptation rate (τ unit per unit σ per s)
+    bias_max: float = 0.0  # d_max, bound of |d̂| (τ unit)
+    leak: float = 0.0  # ρ, leakage rate of Λ towards λ (1/s)
+
+
+@dataclass(frozen=True)
 class PidAxisParams:
     kp: float
     ki: float
@@ -198,6 +211,42 @@ class NpdgbAxisParams:
     kd: float
     sat_p: float  # saturation level of the P part (N or N·m)
     sat_d: float  # saturation level of the D part
+
+
+@dataclass(frozen=True)
+class SmcAxisParams:
+    """Fixed-gain sliding mode, the RAC with Γ = 0 (autopilot.control.smc)."""
+
+    K: float  # fixed gain of τ = K tanh(σ0 σ) (N or N·m), > 0
+    beta: float  # β, sliding-surface slope σ = ė + β e (1/s), > 0
+    sigma0: float  # σ0, slope of the smooth sign, > 0
+
+
+@dataclass(frozen=True)
+class ArdusubAxisParams:
+    """ArduSub 4.x's cascade on one axis, ArduSub's quantities in SI (autopilot.control.ardusub).
+
+    Translation (x, y, z): position P → velocity PID → acceleration PID → throttle.
+    Rotation (roll, pitch, yaw): angle P → rate PID → output; the ``acc_*`` fields are unused.
+    Throttle is ArduSub's 0..1 scale around the 0.5 neutral (so ±0.5 is full thrust).
+    """
+
+    pos_p: float  # 1/s: PSC_POSZ_P, PSC_POSXY_P, ATC_ANG_<AX>_P
+    accel_max: float  # m/s² or rad/s²: sqrt_controller's limit (0: linear P)
+    vel_p: float  # z: (m/s²)/(m/s) PSC_VELZ_P; rotation: output/(rad/s) ATC_RAT_<AX>_P
+    vel_i: float  # 1/s² (translation) or output/rad (rotation)
+    vel_d: float  # dimensionless (translation) or output per rad/s² (rotation)
+    vel_imax: float  # m/s² (translation) or output (rotation)
+    vel_flt_t_hz: float  # target filter (FLTT; 0: none)
+    vel_flt_e_hz: float  # error filter (FLTE / FILT; 0: none)
+    vel_flt_d_hz: float  # derivative filter (FLTD / D_FILT; 0: none)
+    acc_p: float  # throttle/(m/s²): PSC_ACCZ_P × 0.001 × 100
+    acc_i: float  # throttle/(m/s²·s)
+    acc_d: float  # throttle·s/(m/s²)
+    acc_imax: float  # throttle (z: at least the hover throttle 0.5, as ArduSub enforces)
+    acc_flt_e_hz: float
+    acc_flt_d_hz: float
+    authority: float  # N or N·m at output 1.0; 0 in a file: from the thruster layout at load
 
 
 @dataclass(frozen=True)
@@ -249,8 +298,14 @@ class AutopilotConfig:
     state_dir: str = "~/.local/state/autopilot"
     position_source: bool = False
     """the vehicle has a position sensor (USBL/DVL-like): x, y can be held and flown to."""
+    low_priority_axes: tuple[str, ...] = ("roll", "pitch")
+    """axes the allocator serves last, from the headroom the others leave (autopilot.allocation)."""
     origin_lat_lon_deg: tuple[float, float] | None = None
     """where the local NED frame's origin is, for missions in global frames (lat/lon)."""
+    raci: Mapping[str, RaciAxisParams] = field(default_factory=dict)
+    smc: Mapping[str, SmcAxisParams] = field(default_factory=dict)
+    ardusub: Mapping[str, ArdusubAxisParams] = field(default_factory=dict)
+    """authority filled from the thruster layout when the file leaves it out (load_vehicle)."""
 
 
 @dataclass(frozen=True)
@@ -371,6 +426,20 @@ def _read_yaml(path: Path) -> Mapping[str, Any]:
     return data
 
 
+EFFICIENCY_RANGE: tuple[float, float] = (0.0, 1.5)
+"""A thruster's ``efficiency`` lies in (lo, hi]."""
+
+
+def _efficiency(t: _Reader) -> float:
+    """``efficiency`` of one thruster entry: a number in (0, 1.5], 1.0 when absent."""
+    lo, hi = EFFICIENCY_RANGE
+    value = t.raw("efficiency", 1.0)
+    expected = f"a number in ({lo:g}, {hi:g}]"
+    if isinstance(value, bool) or not isinstance(value, int | float) or not lo < float(value) <= hi:
+        raise ConfigError(t.path, t._k("efficiency"), expected, value)
+    return float(value)
+
+
 def _thrusters(r: _Reader) -> ThrusterConfig:
     pwm_r = r.sub("pwm")
     lo = pwm_r.number("min_us", lo=500, hi=2500)
@@ -403,6 +472,7 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
                 name=t.string("name", f"T{i + 1}"),
                 position_m=t.vector("position_m", 3),
                 direction=direction,
+                efficiency=_efficiency(t),
             )
         )
     cfg = ThrusterConfig(
@@ -469,7 +539,7 @@ def _plant(r: _Reader, thrusters: ThrusterConfig) -> PlantConfig:
         water_density_kg_m3=r.number("water_density_kg_m3", 1000.0, lo=900, hi=1100),
         surface_band_m=r.number("surface_band_m", 0.1, lo=0.001),
         current_m_s=r.vector("current_m_s", 3, (0.0, 0.0, 0.0)),
-        integrator_rate_hz=r.number("integrator_rate_hz", 400.0, lo=200.0, hi=10000.0),
+        integrator_rate_hz=r.number("integrator_rate_hz", 40.0, lo=20.0, hi=10000.0),
     )
 
 
@@ -502,6 +572,16 @@ def _rac(a: _Reader) -> RacAxisParams:
     )
 
 
+def _raci(a: _Reader) -> RaciAxisParams:
+    base = _rac(a)
+    return RaciAxisParams(
+        **{f: getattr(base, f) for f in RacAxisParams.__dataclass_fields__},
+        Gamma_b=a.number("Gamma_b", 0.0, lo=0),
+        bias_max=a.number("bias_max", 0.0, lo=0),
+        leak=a.number("leak", 0.0, lo=0),
+    )
+
+
 def _pid(a: _Reader) -> PidAxisParams:
     return PidAxisParams(
         kp=a.number("kp", lo=0),
@@ -520,7 +600,47 @@ def _npdgb(a: _Reader) -> NpdgbAxisParams:
     )
 
 
-CONTROLLERS = ("rac", "npdgb", "pid")
+def _smc(a: _Reader) -> SmcAxisParams:
+    return SmcAxisParams(
+        K=a.number("K", lo=0, lo_open=True),
+        beta=a.number("beta", lo=0, lo_open=True),
+        sigma0=a.number("sigma0", lo=0, lo_open=True),
+    )
+
+
+def _ardusub(r: _Reader, thrusters: ThrusterConfig) -> dict[str, ArdusubAxisParams]:
+    """``autopilot.ardusub``: every key optional (ArduSub's default); authority from the layout."""
+    # imported here: autopilot.control imports this module
+    from autopilot.control.ardusub import ARDUSUB_DEFAULTS, vehicle_authority
+
+    sec = r.sub("ardusub", {})
+    names = [f.name for f in fields(ArdusubAxisParams)]
+    out: dict[str, ArdusubAxisParams] = {}
+    for axis in sec.data:
+        if axis not in AXES:
+            raise ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis)
+        raw = sec.data[axis]
+        a = _Reader(r.path, {} if raw is None else raw, sec._k(str(axis)))  # "z:" alone: all defaults
+        for key in a.data:
+            if key not in names:
+                raise ConfigError(r.path, a._k(str(key)), f"one of {', '.join(names)}", key)
+        d = ARDUSUB_DEFAULTS[axis]
+        values = {n: a.number(n, getattr(d, n), lo=0) for n in names if n != "authority"}
+        authority = a.number("authority", 0.0, lo=0) or vehicle_authority(thrusters, axis)
+        out[axis] = ArdusubAxisParams(**values, authority=authority)
+    return out
+
+
+CONTROLLERS = ("rac", "raci", "npdgb", "pid", "smc", "ardusub")
+"""Every control law by config name (its CTRL_TYPE code is in autopilot.gcs.params.CTRL_TYPES)."""
+
+
+def _low_priority(r: _Reader) -> tuple[str, ...]:
+    a = r.sub("allocation", {})
+    axes = a.raw("low_priority", ["roll", "pitch"])
+    if not isinstance(axes, list) or not all(isinstance(x, str) and x in AXES for x in axes):
+        raise ConfigError(r.path, a._k("low_priority"), f"a list of axes among {', '.join(AXES)}", axes)
+    return tuple(axes)
 
 
 def _origin(r: _Reader) -> tuple[float, float] | None:
@@ -530,7 +650,7 @@ def _origin(r: _Reader) -> tuple[float, float] | None:
     return (o.number("lat_deg", lo=-90.0, hi=90.0), o.number("lon_deg", lo=-180.0, hi=180.0))
 
 
-def _autopilot(r: _Reader) -> AutopilotConfig:
+def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
     m = r.sub("model")
     t = r.sub("trajectory", {})
     td = TrajectoryLimits()
@@ -579,7 +699,11 @@ def _autopilot(r: _Reader) -> AutopilotConfig:
         system_id=g.integer("system_id", 1, lo=1, hi=254),
         state_dir=r.string("state_dir", "~/.local/state/autopilot"),
         position_source=r.boolean("position_source", False),
+        low_priority_axes=_low_priority(r),
         origin_lat_lon_deg=_origin(r),
+        raci=_per_axis(r, "raci", _raci),
+        smc=_per_axis(r, "smc", _smc),
+        ardusub=_ardusub(r, thrusters),
     )
     missing = [a for a in ("z", "yaw") if a not in cfg.rac]
     if missing:
@@ -618,5 +742,5 @@ def load_vehicle(path: str | Path, plant_path: str | Path | None = None) -> Vehi
         path=str(path),
         thrusters=thrusters,
         plant=plant,
-        autopilot=_autopilot(top.sub("autopilot")),
+        autopilot=_autopilot(top.sub("autopilot"), thrusters),
     )

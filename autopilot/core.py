@@ -121,7 +121,8 @@ class ControlCore:
 
     def _build_allocator(self, f_min_n: np.ndarray, f_max_n: np.ndarray) -> Allocator:
         """The allocator for per-thruster thrust limits (N); the one place it is constructed."""
-        return Allocator(self.T, f_min_n, f_max_n)
+        low = self.vehicle.autopilot.low_priority_axes
+        return Allocator(self.T, f_min_n, f_max_n, priority=tuple(int(a in low) for a in AXES))
 
     # -- the step ----------------------------------------------------------------------------
 
