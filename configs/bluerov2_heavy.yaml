@@ -91,6 +91,15 @@ autopilot:
     roll:  {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0}
     pitch: {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0}
     yaw:   {Lambda0: 2.0, Gamma: 100.0,  sigma0: 2.0, mu: 0.03, gamma: 0.05, lambda_min: 2.0, beta: 3.0, Lambda_max: 6.0}   # tuned on the SITL (docs/tuning.md)
+  # RACI (autopilot/control/raci.py): the RAC plus an adaptive bias d̂ (Gamma_b, |d̂| <= bias_max)
+  # and leakage of Lambda towards its floor (leak, 1/s). bias_max is the axis' authority.
+  raci:
+    x:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    y:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    z:     {Lambda0: 3.0, Gamma: 2500.0, sigma0: 3.0, mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 150.0}  # tuned on the SITL (docs/tuning.md), Gamma_b: 319.2, bias_max: 159.6, leak: 0.2}
+    roll:  {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0, Gamma_b: 69.6, bias_max: 34.8, leak: 0.2}
+    pitch: {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0, Gamma_b: 38.4, bias_max: 19.2, leak: 0.2}
+    yaw:   {Lambda0: 2.0, Gamma: 100.0,  sigma0: 2.0, mu: 0.03, gamma: 0.05, lambda_min: 2.0, beta: 3.0, Lambda_max: 6.0}   # tuned on the SITL (docs/tuning.md), Gamma_b: 60.2, bias_max: 30.1, leak: 0.2}
   pid:
     x:     {kp: 20.0, ki: 1.0, kd: 15.0, i_max: 5.0}
     y:     {kp: 20.0, ki: 1.0, kd: 15.0, i_max: 5.0}

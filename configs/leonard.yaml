@@ -85,6 +85,15 @@ autopilot:
     roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
     pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
     yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0}
+  # RACI (autopilot/control/raci.py): the RAC plus an adaptive bias d̂ (Gamma_b, |d̂| <= bias_max)
+  # and leakage of Lambda towards its floor (leak, 1/s). bias_max is the axis' authority.
+  raci:
+    x:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    y:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    z:     {Lambda0: 3.0, Gamma: 5000.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 300.0, Gamma_b: 99.6, bias_max: 49.8, leak: 0.2}
+    roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 13.28, bias_max: 6.64, leak: 0.2}
+    pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
+    yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0, Gamma_b: 19.26, bias_max: 9.63, leak: 0.2}
   pid:
     x:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}
     y:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}

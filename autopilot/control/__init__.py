@@ -1,4 +1,4 @@
-"""Control laws: the paper's RAC and its baselines (NPDGB, PID, SMC, ArduSub), behind one interface.
+"""Control laws: the paper's RAC, its extension RACI and the baselines (NPDGB, PID, SMC, ArduSub), behind one interface.
 
 A law is registered once, in ``_BUILDERS``: its name is also its section of ``autopilot`` in the
 vehicle file (``AutopilotConfig.<name>``) and its entry in ``autopilot.config.CONTROLLERS``.
@@ -15,6 +15,7 @@ from autopilot.control.base import Controller, PerAxisController, axis_index
 from autopilot.control.npdgb import NpdgbController
 from autopilot.control.pid import PidController
 from autopilot.control.rac import RacController
+from autopilot.control.raci import RaciController
 from autopilot.control.smc import SmcController
 
 Builder = Callable[[dict[str, Any], list[bool], AutopilotConfig], Controller]
@@ -22,6 +23,7 @@ Builder = Callable[[dict[str, Any], list[bool], AutopilotConfig], Controller]
 
 _BUILDERS: Mapping[str, Builder] = {
     "rac": lambda params, active, cfg: RacController(params, active),
+    "raci": lambda params, active, cfg: RaciController(params, active),
     "npdgb": lambda params, active, cfg: NpdgbController(params, active, cfg.model),
     "pid": lambda params, active, cfg: PidController(params, active),
     "smc": lambda params, active, cfg: SmcController(params, active),
@@ -39,6 +41,7 @@ __all__ = [
     "PerAxisController",
     "PidController",
     "RacController",
+    "RaciController",
     "SmcController",
     "axis_index",
     "make_controller",

@@ -36,6 +36,7 @@ from autopilot.config import (
     NpdgbAxisParams,
     PidAxisParams,
     RacAxisParams,
+    RaciAxisParams,
     SmcAxisParams,
     ThrusterConfig,
     TrajectoryLimits,
@@ -186,6 +187,9 @@ RAC_FIELDS: Mapping[str, str] = {
 }
 """RacAxisParams field → parameter suffix (``RAC_<AX>_<suffix>``)."""
 
+RACI_FIELDS: Mapping[str, str] = {**RAC_FIELDS, "Gamma_b": "GAMB", "bias_max": "BMAX", "leak": "LEAK"}
+"""RaciAxisParams field → suffix (``RCI_<AX>_<suffix>``): the RAC's, plus bias and leakage."""
+
 PID_FIELDS: Mapping[str, str] = {"kp": "KP", "ki": "KI", "kd": "KD", "i_max": "IMAX"}
 NPDGB_FIELDS: Mapping[str, str] = {"kp": "KP", "kd": "KD", "sat_p": "SATP", "sat_d": "SATD"}
 SMC_FIELDS: Mapping[str, str] = {"K": "K", "beta": "BETA", "sigma0": "SIG0"}
@@ -239,9 +243,10 @@ CTRL_TYPES: Mapping[str, tuple[int, str]] = {
     "pid": (2, "PID"),
     "smc": (3, "SMC"),
     "ardusub": (4, "ARDUSUB"),
+    "raci": (5, "RACI"),
 }
 """Controller (config name) → its CTRL_TYPE value and label; a new law takes the next number."""
-assert set(CTRL_TYPES) <= set(CONTROLLERS)
+assert set(CTRL_TYPES) == set(CONTROLLERS), "every law needs a CTRL_TYPE value"
 _CTRL_CODE: Mapping[str, int] = {name: code for name, (code, _) in CTRL_TYPES.items()}
 CTRL_TYPE_VALUES: tuple[tuple[int, str], ...] = tuple(sorted(CTRL_TYPES.values()))
 
@@ -405,6 +410,23 @@ def _rac_specs(axis: str, p: RacAxisParams) -> list[ParamSpec]:
     ]
 
 
+def _raci_specs(axis: str, p: RaciAxisParams) -> list[ParamSpec]:
+    """The RAC's parameters under ``RCI_``, then the adaptive bias and the leakage."""
+    tau = "N·m" if axis in _ROTATION else "N"
+    a = axis
+    code = AXIS_CODES[a]
+    rac = [
+        replace(s, name="RCI" + s.name[3:], description=s.description.replace("RAC", "RACI", 1))
+        for s in _rac_specs(axis, p)
+    ]
+    return [
+        *rac,
+        _real(f"RCI_{code}_GAMB", p.Gamma_b, 0.0, 100000.0, f"{tau}/s", f"RACI {a}: bias adaptation rate Γb"),
+        _real(f"RCI_{code}_BMAX", p.bias_max, 0.0, 5000.0, tau, f"RACI {a}: bound of the adaptive bias |d̂|"),
+        _real(f"RCI_{code}_LEAK", p.leak, 0.0, 100.0, "1/s", f"RACI {a}: leakage rate ρ of Λ towards λ"),
+    ]
+
+
 def _pid_specs(axis: str, p: PidAxisParams) -> list[ParamSpec]:
     rot = axis in _ROTATION
     tau = "N·m" if rot else "N"
@@ -519,6 +541,7 @@ GAIN_TABLES: Mapping[str, GainTable] = {
     "pid": GainTable("PID", lambda a: PID_FIELDS, _pid_specs, lambda a, v: PidAxisParams(**v)),
     "npdgb": GainTable("NPD", lambda a: NPDGB_FIELDS, _npdgb_specs, lambda a, v: NpdgbAxisParams(**v)),
     "smc": GainTable("SMC", lambda a: SMC_FIELDS, _smc_specs, lambda a, v: SmcAxisParams(**v)),
+    "raci": GainTable("RCI", lambda a: RACI_FIELDS, _raci_specs, lambda a, v: RaciAxisParams(**v)),
     # the acceleration stage of a rotation axis is not exposed: ArduSub's defaults fill it
     "ardusub": GainTable(
         "ADS",

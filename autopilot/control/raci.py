@@ -1,0 +1,111 @@
+"""RACI: the paper's RAC with an adaptive bias and leakage on Λ — this project's extension.
+
+Why an extension is needed (docs/control.md, "Why Λ pins at Λ*"). Under a constant disturbance
+d (floatability, a shifted centre of gravity, a current), the paper's law (13) can only hold the
+vehicle with σ ≠ 0: at equilibrium Λ tanh(σ0 σ) = d, so σ_ss = atanh(d/Λ)/σ0 and the error sits
+at e_ss = σ_ss/β. Eq. (14) keeps raising Λ while |σ| > μ, i.e. until Λ = d / tanh(σ0 μ): for
+Leonard's 9 N of floatability, σ0 = 3 and μ = 0.01, that is 300 N, six times what its vertical
+thrusters deliver. Λ therefore climbs to Λ* and stays there (the decreasing branch needs
+|σ| < μ, which the offset never allows), and the law flown is a fixed high-gain tanh. On a
+heavier or more buoyant vehicle Λ* is reached before the offset closes, and the error stays.
+
+RACI adds, per axis i, an adaptive estimate d̂_i of the slowly varying part of the disturbance,
+and a leakage that returns Λ to its floor once the transient is over::
+
+    σ   = ė + β e                                             (12)
+    τ_i = Λ_i tanh(σ0_i σ_i) + d̂_i                            (13) + bias
+    Λ̇_i = [eq. (14)] − ρ_i (Λ_i − λ_i)                        (14) + leakage, Λ_i > λ_i
+    d̂̇_i = Γb_i σ_i,   |d̂_i| ≤ d_max,i                        bias adaptation
+
+At equilibrium d̂ = d and σ = 0, so e → 0 and Λ leaves its bound: it rises under a push (|σ| > μ)
+and decays back towards λ after it (σ inside μ, and the leakage ρ when σ is near 0, where the
+paper's decreasing branch, proportional to |σ|, stops). d̂ is the integral action of a PI on σ,
+i.e. Γb (e + β∫e): the classical way to remove the steady error of a sliding-mode law without a
+large switching gain (Slotine & Li, Applied Nonlinear Control, §7.3, "integral control").
+
+Implementation choices, beyond RAC's (autopilot.control.rac):
+
+- τ at step k uses Λ_k and d̂_k, both before the update (explicit Euler, causal);
+- anti-windup: while the allocator reports the axis saturated, d̂ does not grow in the
+  direction of σ (it may still shrink), as Λ does not grow;
+- the leakage acts only above the floor and never takes Λ below λ;
+- ``Gamma_b = 0`` and ``leak = 0`` give back the paper's law exactly (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from autopilot.config import RaciAxisParams
+from autopilot.control.base import N_AXES, as_flags, as_floats, check_params
+from autopilot.control.rac import RacController
+
+
+class RaciController(RacController):
+    """RAC (eqs. 12–14) plus an adaptive bias d̂ and leakage on Λ, per axis."""
+
+    name = "raci"
+
+    def __init__(self, params: dict[str, RaciAxisParams], active: Sequence[bool]) -> None:
+        self.bias: list[float] = [0.0] * N_AXES
+        """d̂_i, the adaptive bias (same unit as τ_i)."""
+        super().__init__(params, active)  # type: ignore[arg-type]
+
+    def _validate(self, axis: str, params: object) -> None:
+        super()._validate(axis, params)
+        check_params(axis, params, RaciAxisParams, positive=(), nonneg=("Gamma_b", "bias_max", "leak"))
+
+    def _on_params(self, i: int, params: RaciAxisParams) -> None:  # type: ignore[override]
+        super()._on_params(i, params)
+        lim = params.bias_max
+        self.bias[i] = max(-lim, min(lim, self.bias[i]))
+
+    def reset(self) -> None:
+        super().reset()
+        self.bias = [0.0] * N_AXES
+
+    def update(
+        self,
+        e: np.ndarray,
+        e_dot: np.ndarray,
+        eta: np.ndarray,
+        dt_s: float,
+        saturated: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """RAC's τ and Λ update, then the bias and the leakage (explicit Euler, gains before)."""
+        tau = super().update(e, e_dot, eta, dt_s, saturated)  # validates e, ė, the flags and dt
+        sat = as_flags(saturated)
+        ev, edv = as_floats(e), as_floats(e_dot)
+        dt = float(dt_s)
+        dt_ok = math.isfinite(dt)
+        integrate = dt_ok and dt > 0.0
+        out = tau.tolist()
+        bias, Lambda = self.bias, self.Lambda
+        for i in range(N_AXES):
+            if not self._active[i]:
+                continue
+            if not (dt_ok and math.isfinite(ev[i]) and math.isfinite(edv[i])):
+                continue  # RAC left this axis at 0 (a non-finite input): no bias either
+            p = self._params[i]
+            assert isinstance(p, RaciAxisParams)
+            d_hat = bias[i]
+            out[i] = out[i] + d_hat  # (13) + d̂_k
+            if not integrate:
+                continue
+            s = self.sigma[i]
+            step = p.Gamma_b * s * dt
+            if sat[i] and abs(d_hat + step) > abs(d_hat):
+                step = 0.0  # anti-windup: |d̂| does not grow while the axis is saturated
+            bias[i] = max(-p.bias_max, min(p.bias_max, d_hat + step))
+            if p.leak > 0.0 and Lambda[i] > p.lambda_min:
+                # leakage towards λ (σ-modification), never through the floor
+                Lambda[i] = max(p.lambda_min, Lambda[i] - p.leak * (Lambda[i] - p.lambda_min) * dt)
+        return np.array(out)
+
+    def telemetry(self) -> dict[str, np.ndarray]:
+        out = super().telemetry()
+        out["bias"] = np.array(self.bias)
+        return out
