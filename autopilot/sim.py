@@ -22,9 +22,10 @@ from pathlib import Path
 from autopilot.app import ServiceParts, service_parts
 from autopilot.config import VehicleConfig
 from autopilot.core import StepResult
+from autopilot.flight import scenario_mission
 from autopilot.mission_runner import MissionItem
 from autopilot.service import FirmwarePump, FlightOptions
-from autopilot.vehicle import Vehicle, waypoints_to_items
+from autopilot.vehicle import Vehicle
 from firmware_bridge.transport import open_pty_pair, stream_from_fd
 from sitl.scenarios import Scenario
 
@@ -89,10 +90,6 @@ def sitl_command(run: SimRun, slave_path: str, config: VehicleConfig) -> list[st
     return [*args, *run.extra_sitl_args]
 
 
-def scenario_mission(scenario: Scenario) -> list[MissionItem]:
-    return waypoints_to_items([(w.depth_m, w.yaw_deg, w.hold_s) for w in scenario.waypoints])
-
-
 async def fly_sim(
     run: SimRun,
     config: VehicleConfig,
@@ -106,6 +103,7 @@ async def fly_sim(
     record_tlog: bool = True,
     on_ready: Callable[[], None] | None = None,
     firmware_tlog: bool = False,
+    on_vehicle: Callable[[Vehicle], None] | None = None,
 ) -> SimResult:
     """Spawn the SITL on a pty and fly; thrusters neutral and the SITL stopped at the end.
 
@@ -135,6 +133,8 @@ async def fly_sim(
             settle_band=settle,
             firmware_tlog=firmware_tlog and record_tlog,
         ) as parts:
+            if on_vehicle is not None:
+                on_vehicle(parts.vehicle)  # e.g. a trace recorder that reads the controller's Λ, σ
             result = await _fly(
                 run, config, parts, on_step=on_step, stop=stop, serve=serve, on_ready=on_ready
             )

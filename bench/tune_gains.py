@@ -17,19 +17,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
-import math
 from collections.abc import Mapping, Sequence
 
-import numpy as np
-
 from autopilot.config import VehicleConfig, load_vehicle
-from autopilot.gcs.modes import Mode
-from autopilot.sim import scenario_mission
-from autopilot.vehicle import Vehicle
-from firmware_bridge.link import FirmwareLink, TopsideLink
-from firmware_bridge.messages import ImuSample, PressureSample
-from sitl.scenarios import get_scenario
-from sitl.simulator import Simulator
+from autopilot.flight import fly_scenario
 
 SCENARIOS = {"z": ("paper-reference", "S1-C1", "S2"), "yaw": ("paper-reference", "S1-C2", "S2")}
 
@@ -56,36 +47,8 @@ def with_gains(cfg: VehicleConfig, controller: str, axis: str, gains: Mapping[st
 
 
 def fly(cfg: VehicleConfig, controller: str, scenario_name: str, seed: int) -> dict[str, dict[str, float]]:
-    """One scenario in lockstep, in process: plant → MAVLink bytes → vehicle → PWM → plant."""
-    sc = get_scenario(scenario_name)
-    eta0 = [0.0, 0.0, sc.initial_depth_m, 0.0, 0.0, math.radians(sc.initial_yaw_deg)]
-    sim = Simulator(cfg.plant, seed=seed, eta0=eta0, events=sc.events)
-    ref_yaw = None if sc.reference_yaw_deg is None else math.radians(sc.reference_yaw_deg)
-    v = Vehicle(cfg, controller=controller, mission=scenario_mission(sc), reference_yaw_rad=ref_yaw)
-    fw, top = FirmwareLink(), TopsideLink(pwm=cfg.thrusters.pwm)
-    pwm = np.full(sim.thruster_count, cfg.thrusters.pwm.neutral_us)
-    period = 1.0 / cfg.plant.sensors.rate_hz
-    for _ in range(round((sc.duration_s + 5.0) / period)):
-        r = sim.read_sensors()
-        t_ms = round(r.time_s * 1000)
-        frame = fw.encode_sample(
-            ImuSample(t_ms, r.accel_m_s2, r.gyro_rad_s, r.mag_gauss),
-            PressureSample(t_ms, r.pressure_pa, r.temperature_c),
-            None,
-        )
-        for msg in top.receive(frame, 0.0):
-            res = v.on_firmware_message(msg)
-            if res is None:
-                continue
-            if not v.armed and v.core.estimator.calibrated:
-                v.arm()
-                v.start_mission()
-                sim.start_events()
-            pwm = np.array(res.pwm_us, dtype=float)
-        if v.mode == Mode.AUTO and v.mission_time_s >= sc.duration_s:
-            break
-        sim.advance(pwm, period)
-    return v.recorder.result()
+    """One scenario in lockstep, in process (autopilot.flight, the runner every caller shares)."""
+    return fly_scenario(cfg, scenario_name, controller=controller, seed=seed).axes  # type: ignore[return-value]
 
 
 def main() -> None:

@@ -161,7 +161,7 @@ async def _run(args: argparse.Namespace) -> int:
             scenario = get_scenario(args.scenario)
         except (KeyError, ValueError, LookupError) as exc:
             return _fail(f"--scenario: {exc.args[0] if exc.args else exc}")
-        events = tuple(scenario.events)
+        events = scenario.events_for(plant)
         yaw_deg, depth_m = scenario.initial_yaw_deg, scenario.initial_depth_m
     if args.initial_yaw_deg is not None:
         yaw_deg = args.initial_yaw_deg

@@ -385,7 +385,7 @@ def depth_controller(imu: ImuSample, p: PressureSample | None, k: int) -> tuple[
 
 
 async def test_lockstep_is_bit_for_bit_repeatable() -> None:
-    events = get_scenario("S1-C1").events
+    events = get_scenario("S1-C1").events_for(load_vehicle("leonard").plant)
     runs = [await fly(depth_controller, seed=s, events=events, arm_at=10, duration_s=3.0) for s in (7, 7, 8)]
     (s1, _, sim1, wire1), (s2, _, sim2, wire2), (_, _, sim3, wire3) = runs
     assert len(wire1) > 60 * 61

@@ -1,0 +1,195 @@
+"""One scenario flown in lockstep, in one process: the runner campaigns, tuning and reports use.
+
+    plant (Simulator) ─ FirmwareEmulator ─ MAVLink 2 bytes ─ TopsideLink ─ Vehicle ─ PWM ─┐
+         ▲────────────────────────────────── MAVLink 2 bytes ◀───────────────────────────┘
+
+Every piece is the one `autopilot scenario` runs across a pty (the emulated firmware's sans-IO
+core, the link codec both ways, the vehicle with its estimator, controller and allocation); only
+the pty and the two event loops are left out, so a run costs the plant and the control step and
+nothing else. The order of events is the pty path's: the topside's disarmed HEARTBEAT opens the
+link, each sample is answered by the command stamped with it, the vehicle arms (HEARTBEAT armed
+before the command) and starts the mission once depth is calibrated, and the firmware starts the
+disturbance clock at the first armed command. `tests/test_flight.py` checks that both paths give
+the same performance indices bit for bit.
+
+``plant`` replaces the vehicle file's plant truth (a member of a plant family); the autopilot
+keeps believing its own configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.config import PlantConfig, VehicleConfig
+from autopilot.core import StepResult
+from autopilot.gcs.modes import Mode
+from autopilot.mission_runner import MissionItem
+from autopilot.vehicle import Vehicle, waypoints_to_items
+from firmware_bridge.link import TopsideLink
+from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
+from sitl.firmware import FirmwareEmulator
+from sitl.scenarios import Scenario, get_scenario
+from sitl.simulator import Simulator
+
+TOPSIDE_HEARTBEAT_S = 1.0
+"""The service's HEARTBEAT period on the firmware link (autopilot.service), in plant time here."""
+SPARE_S = 5.0
+"""Plant time allowed beyond the scenario's duration for calibration before arming."""
+TRACE_AXES = (2, 5)
+"""z and yaw: what the paper's scenarios control and the report plots."""
+
+
+def scenario_mission(scenario: Scenario) -> list[MissionItem]:
+    """The scenario's reference as mission items (depth/yaw waypoints with holds)."""
+    return waypoints_to_items([(w.depth_m, w.yaw_deg, w.hold_s) for w in scenario.waypoints])
+
+
+@dataclass
+class Trace:
+    """Time series of one flight, one row per control step after arming (for plots and JSON).
+
+    Angles in radians; ``Lambda`` and ``sigma`` are the adaptive controllers' Λ and σ (NaN for a
+    law that has none). Columns per axis follow ``TRACE_AXES`` (z, yaw).
+    """
+
+    t_s: list[float] = field(default_factory=list)
+    eta: list[tuple[float, ...]] = field(default_factory=list)
+    eta_d: list[tuple[float, ...]] = field(default_factory=list)
+    tau_eta: list[tuple[float, ...]] = field(default_factory=list)
+    Lambda: list[tuple[float, ...]] = field(default_factory=list)
+    sigma: list[tuple[float, ...]] = field(default_factory=list)
+    saturated: list[tuple[bool, ...]] = field(default_factory=list)
+    pwm_us: list[tuple[int, ...]] = field(default_factory=list)
+
+    def add(self, r: StepResult, telemetry: dict[str, np.ndarray]) -> None:
+        if r.reference is None or not r.controlling:
+            return
+        lam = telemetry.get("Lambda")
+        sig = telemetry.get("sigma")
+        self.t_s.append(r.time_s)
+        self.eta.append(tuple(float(r.estimate.eta[i]) for i in TRACE_AXES))
+        self.eta_d.append(tuple(float(r.reference.eta_d[i]) for i in TRACE_AXES))
+        self.tau_eta.append(tuple(float(r.tau_eta[i]) for i in TRACE_AXES))
+        self.Lambda.append(tuple(math.nan if lam is None else float(lam[i]) for i in TRACE_AXES))
+        self.sigma.append(tuple(math.nan if sig is None else float(sig[i]) for i in TRACE_AXES))
+        self.saturated.append(tuple(bool(r.saturated[i]) for i in TRACE_AXES))
+        self.pwm_us.append(tuple(r.pwm_us))
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain lists per signal and axis, for JSON (t_s relative to the first row)."""
+        t0 = self.t_s[0] if self.t_s else 0.0
+        out: dict[str, object] = {"t_s": [round(t - t0, 4) for t in self.t_s]}
+        for name in ("eta", "eta_d", "tau_eta", "Lambda", "sigma", "saturated"):
+            rows = getattr(self, name)
+            for j, axis in enumerate(("z", "yaw")):
+                out[f"{name}_{axis}"] = [row[j] for row in rows]
+        out["pwm_us"] = [list(p) for p in self.pwm_us]
+        return out
+
+    def fraction_at(self, axis: int, level: float, rel_tol: float = 1e-6) -> float:
+        """Share of the steps in which Λ of ``axis`` (index into TRACE_AXES) sat at ``level``."""
+        vals = [row[axis] for row in self.Lambda]
+        if not vals:
+            return math.nan
+        return sum(1 for v in vals if abs(v - level) <= rel_tol * max(1.0, abs(level))) / len(vals)
+
+
+@dataclass
+class FlightResult:
+    scenario: str
+    controller: str
+    seed: int
+    axes: dict[str, dict[str, float | None]]
+    """Table III indices per axis (rmse, iae, ise, energy, settle_s, max_abs_e, n)."""
+    completed: bool
+    sim_s: float
+    trace: Trace | None = None
+
+
+class TraceRecorder:
+    """An ``on_step`` callback that fills a :class:`Trace` from a vehicle's steps."""
+
+    def __init__(self, vehicle_getter: Callable[[], Vehicle | None]) -> None:
+        self.trace = Trace()
+        self._vehicle = vehicle_getter
+
+    def __call__(self, r: StepResult) -> None:
+        v = self._vehicle()
+        self.trace.add(r, v.core.controller.telemetry() if v is not None else {})
+
+
+def fly_scenario(
+    config: VehicleConfig,
+    scenario: Scenario | str,
+    *,
+    controller: str | None = None,
+    plant: PlantConfig | None = None,
+    seed: int = 1,
+    trace: bool = False,
+) -> FlightResult:
+    """Fly ``scenario`` in lockstep: ``config`` is what the autopilot believes, ``plant`` the
+    truth (default: the vehicle file's own plant section)."""
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    truth = plant if plant is not None else config.plant
+    eta0 = [0.0, 0.0, sc.initial_depth_m, 0.0, 0.0, math.radians(sc.initial_yaw_deg)]
+    sim = Simulator(truth, seed=seed, eta0=eta0, events=sc.events_for(truth))
+    ref_yaw = None if sc.reference_yaw_deg is None else math.radians(sc.reference_yaw_deg)
+    vehicle = Vehicle(
+        config,
+        controller=controller,
+        mission=scenario_mission(sc),
+        reference_yaw_rad=ref_yaw,
+        settle_band=sc.settle_band,
+    )
+    ap = config.autopilot
+    emu = FirmwareEmulator(
+        sim, rate_hz=truth.sensors.rate_hz, pwm=truth.thrusters.pwm, watchdog_s=5.0, system_id=ap.system_id
+    )
+    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm)
+    rec = TraceRecorder(lambda: vehicle) if trace else None
+    sent_armed = False
+    emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
+    next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
+    max_periods = round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz)
+    done = False
+    for _ in range(max_periods):
+        now = sim.time_s
+        for msg in top.receive(emu.sample(), now):
+            result = vehicle.on_firmware_message(msg)
+            if result is None:
+                continue
+            # what the service's FirmwarePump does after each step
+            if not vehicle.armed and vehicle.core.estimator.calibrated:
+                vehicle.arm()
+                vehicle.start_mission()
+            out = b""
+            if vehicle.outputs_enabled != sent_armed:
+                sent_armed = vehicle.outputs_enabled
+                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
+            out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
+            emu.receive(out, now)
+            if rec is not None:
+                rec(result)
+            if vehicle.mission_started_s is not None and vehicle.mission_time_s >= sc.duration_s - 1e-9:
+                done = True
+        if done:
+            break
+        if now >= next_heartbeat_s:
+            emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed)), now)
+            next_heartbeat_s += TOPSIDE_HEARTBEAT_S
+        emu.update_outputs(now, lockstep=True)
+        emu.step()
+    completed = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
+    return FlightResult(
+        scenario=sc.name,
+        controller=vehicle.core.controller_name,
+        seed=seed,
+        axes=vehicle.recorder.result(),
+        completed=completed or vehicle.mission_finished,
+        sim_s=vehicle.mission_time_s,
+        trace=None if rec is None else rec.trace,
+    )
