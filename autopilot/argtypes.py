@@ -40,3 +40,18 @@ def seed(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return v
+
+
+def count(lo: int, hi: int) -> Callable[[str], int]:
+    """A whole number within [lo, hi] (workers, trials, family sizes)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected a whole number in {lo}..{hi}, got {text}")
+        return v
+
+    return parse

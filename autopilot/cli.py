@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from autopilot.argtypes import number, seed
+from autopilot.argtypes import count, number, seed
 from autopilot.config import CONTROLLERS, ConfigError, VehicleConfig, load_vehicle
 
 TABLE_III = {
@@ -119,6 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="PATH", help="plot depth and yaw tracking to PATH (needs the 'plot' extra)"
     )
 
+    _robustness_commands(sub)
+
     mi = sub.add_parser("mission", help="upload or download a mission over MAVLink (a small ground station)")
     mi.add_argument("action", choices=("upload", "download"))
     mi.add_argument("file", metavar="FILE", help="QGC WPL 110 (.txt, .waypoints) or QGroundControl .plan")
@@ -128,13 +130,115 @@ def build_parser() -> argparse.ArgumentParser:
     mi.add_argument(
         "--timeout-s",
         type=number(0.0, lo_open=True),
-        default=30.0,
+        default=30,
         help="give up after this long (default 30 s)",
     )
     return p
 
 
 DEFAULT_SIM_GCS = "udpout:127.0.0.1:14550"
+
+
+def _workers_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=count(1, 512),
+        metavar="N",
+        help="local worker processes (default: one per core)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run on this Dask distributed scheduler instead of local processes (the 'cluster' extra)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _robustness_commands(sub: Any) -> None:
+    """campaign, tune and report: plant families, robust tuning, the HTML report."""
+    ca = sub.add_parser(
+        "campaign",
+        help="fly a plant family × scenarios × controllers × seeds; resumable results and a summary",
+        description="Fly every run of a campaign spec (plant family × scenarios × controllers × seeds) "
+        "in lockstep and summarise RMSE per controller and scenario (p50, p90, max, ratio to the "
+        "nominal plant). Finished runs in OUT/runs.csv are not flown again.",
+    )
+    ca.add_argument(
+        "spec", metavar="SPEC", help="campaign spec (YAML), e.g. configs/campaigns/leonard-test.yaml"
+    )
+    ca.add_argument("--out", metavar="DIR", help="results folder (default: campaigns/<spec name>)")
+    ca.add_argument("--n", type=count(1, 100000), metavar="N", help="override the spec's family size")
+    ca.add_argument("--controllers", metavar="LIST", help="override the spec's controllers (comma-separated)")
+    _workers_options(ca)
+
+    tu = sub.add_parser(
+        "tune",
+        help="tune a controller's z and yaw gains for p90 RMSE over a training plant family",
+        description="Robust tuning (autopilot/tune.py): Optuna's TPE minimises the p90 RMSE over "
+        "training plants (seed 1) under an energy cap shared by every law; writes a gains block for "
+        "the vehicle file and a record of how it was found.",
+    )
+    tu.add_argument(
+        "--vehicle", default="leonard", metavar="FILE", help="vehicle file or name (default leonard)"
+    )
+    tu.add_argument("--controller", required=True, choices=CONTROLLERS, help="the law to tune")
+    tu.add_argument("--family", default="standard", metavar="SPEC", help="family spec (default: standard)")
+    tu.add_argument("--trials", type=count(1, 100000), default=30, metavar="N", help="trials (default 30)")
+    tu.add_argument(
+        "--plants",
+        type=count(1, 10000),
+        default=10,
+        metavar="N",
+        help="training plants searched (default 10)",
+    )
+    tu.add_argument(
+        "--check",
+        type=count(0, 10000),
+        default=0,
+        metavar="N",
+        help="further training plants the winner is flown on (default 0)",
+    )
+    tu.add_argument("--storage", metavar="URL", help="Optuna storage (default: sqlite in --out, resumable)")
+    tu.add_argument(
+        "--out", default="configs/tuning", metavar="DIR", help="records folder (default configs/tuning)"
+    )
+    tu.add_argument("--apply", action="store_true", help="write the tuned gains into the vehicle file")
+    tu.add_argument("--doc", metavar="PATH", help="regenerate this tuning doc from every record in --out")
+    _workers_options(tu)
+
+    re_ = sub.add_parser(
+        "report",
+        help="one self-contained HTML report: scenarios per controller, Table III, claims, campaigns",
+        description="Fly every paper scenario per controller, compare with Table III, check the "
+        "paper's Section V claims and summarise robustness campaigns, into one HTML file that opens "
+        "offline.",
+    )
+    re_.add_argument(
+        "--vehicle", default="leonard", metavar="FILE", help="vehicle file or name (default leonard)"
+    )
+    re_.add_argument(
+        "--out", default="report.html", metavar="PATH", help="the HTML file (default report.html)"
+    )
+    re_.add_argument(
+        "--seed", type=seed, default=1, metavar="N", help="SITL seed of the scenario flights (default 1)"
+    )
+    re_.add_argument(
+        "--campaign",
+        action="append",
+        metavar="DIR",
+        help="a campaign results folder to summarise (repeatable)",
+    )
+    re_.add_argument(
+        "--controllers",
+        metavar="LIST",
+        help=f"controllers to fly (comma-separated; default all: {','.join(CONTROLLERS)})",
+    )
+    re_.add_argument(
+        "--scenarios",
+        metavar="LIST",
+        help="paper scenarios to fly (comma-separated; default all: paper-reference,S1-C1,S1-C2,S2)",
+    )
+    _workers_options(re_)
 
 
 def _gcs_options(p: argparse.ArgumentParser, default_help: str) -> None:
@@ -174,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "mission":
             return _cmd_mission(args)
+        if args.command in ("campaign", "tune", "report"):
+            return _cmd_robustness(args)
     except ConfigError as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
@@ -182,6 +288,22 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # --------------------------------------------------------------------------- sim / scenario
+
+
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    try:
+        if args.command == "campaign":
+            from autopilot.campaign import cli
+        elif args.command == "tune":
+            from autopilot.tune import cli
+        else:
+            from autopilot.report import cli
+    except ImportError as exc:
+        return _fail(
+            f"{args.command} needs the 'campaign' extra ({exc.name} is missing): "
+            "pip install 'rac-autopilot[campaign]'"
+        )
+    return cli(args)
 
 
 def _load(vehicle: str, plant: str | None) -> VehicleConfig:
@@ -330,16 +452,15 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         lockstep=True,
         scenario=scenario,
     )
-    trace: list[tuple[float, float, float, float, float]] = []
+    from autopilot.flight import TraceRecorder
 
-    def on_step(r: Any) -> None:
-        if args.plot and r.reference is not None:
-            trace.append(
-                (r.time_s, r.estimate.eta[2], r.reference.eta_d[2], r.estimate.eta[5], r.reference.eta_d[5])
-            )
+    holder: dict[str, Any] = {}
+    recorder = TraceRecorder(lambda: holder.get("vehicle"))
 
     try:
-        result = asyncio.run(fly_sim(run, config, on_step=on_step))
+        result = asyncio.run(
+            fly_sim(run, config, on_step=recorder, on_vehicle=lambda v: holder.__setitem__("vehicle", v))
+        )
     except SitlError as exc:
         return _fail_run(str(exc))
     v = result.vehicle
@@ -362,8 +483,13 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
             a: dict(zip(("rmse", "iae", "ise"), vals, strict=True))
             for a, vals in TABLE_III[scenario.name].items()
         }
+    out["trace"] = recorder.trace.as_dict()
     if args.plot:
-        _plot(args.plot, trace, scenario.name)
+        _plot(
+            args.plot,
+            recorder.trace,
+            f"{scenario.name}: {out['controller']}, {config.name}, seed {args.seed}",
+        )
     if args.json == "-":
         print(json.dumps(out, indent=2))
     else:
@@ -377,7 +503,8 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0 if out["completed"] else 1
 
 
-def _plot(path: str, trace: list[tuple[float, float, float, float, float]], title: str) -> None:
+def _plot(path: str, trace: Any, title: str) -> None:
+    """Depth and yaw tracking, with Λ and σ of each axis (NaN panels for laws without them)."""
     try:
         import matplotlib
 
@@ -386,18 +513,22 @@ def _plot(path: str, trace: list[tuple[float, float, float, float, float]], titl
     except ImportError:
         print("autopilot: --plot needs matplotlib: pip install 'rac-autopilot[plot]'", file=sys.stderr)
         return
-    t = [r[0] for r in trace]
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    ax1.plot(t, [r[2] for r in trace], "k--", label="reference")
-    ax1.plot(t, [r[1] for r in trace], label="depth")
-    ax1.invert_yaxis()
-    ax1.set_ylabel("depth (m)")
-    ax1.legend()
-    ax2.plot(t, [math.degrees(r[4]) for r in trace], "k--", label="reference")
-    ax2.plot(t, [math.degrees(r[3]) for r in trace], label="yaw")
-    ax2.set_ylabel("yaw (°)")
-    ax2.set_xlabel("time (s)")
+    t0 = trace.t_s[0] if trace.t_s else 0.0
+    t = [x - t0 for x in trace.t_s]
+    fig, ax = plt.subplots(3, 2, sharex=True, figsize=(11, 7))
+    for j, (name, unit, k) in enumerate((("depth", "m", 1.0), ("yaw", "°", math.degrees(1.0)))):
+        ax[0, j].plot(t, [r[j] * k for r in trace.eta_d], "k--", label="reference")
+        ax[0, j].plot(t, [r[j] * k for r in trace.eta], label=name)
+        ax[0, j].set_ylabel(f"{name} ({unit})")
+        ax[0, j].legend()
+        ax[1, j].plot(t, [r[j] for r in trace.Lambda], "C1")
+        ax[1, j].set_ylabel("Λ (N)" if j == 0 else "Λ (N·m)")
+        ax[2, j].plot(t, [r[j] for r in trace.sigma], "C2")
+        ax[2, j].set_ylabel("σ")
+        ax[2, j].set_xlabel("time since the mission start (s)")
+    ax[0, 0].invert_yaxis()
     fig.suptitle(title)
+    fig.tight_layout()
     fig.savefig(path, dpi=100)
 
 

@@ -1,0 +1,524 @@
+"""Robustness campaigns: a plant family × scenarios × controllers × seeds, one row per run.
+
+    autopilot campaign configs/campaigns/leonard.yaml [--out DIR] [--workers N]
+    autopilot campaign SPEC --scheduler tcp://HOST:PORT        # a Dask distributed cluster
+
+Every run is :func:`autopilot.flight.fly_scenario`, the in-process lockstep runner whose numbers
+equal `autopilot scenario`'s bit for bit, on one member of the family (plant −1 is the nominal
+plant of the vehicle file). Runs go to a local process pool (``concurrent.futures``) or, with
+``--scheduler``, to a Dask cluster (the ``cluster`` extra); nothing here schedules work itself.
+Rows are appended to ``runs.csv`` as they finish, so an interrupted campaign resumes where it
+stopped: a run whose key (plant, scenario, controller, seed) is already in the file is not
+flown again. The summary gives, per controller, scenario and axis, the p50, p90 and max RMSE
+over the family and their ratio to the nominal plant's.
+
+A campaign spec (YAML)::
+
+    vehicle: leonard                  # a vehicle file or a name in configs/
+    family: standard                  # configs/families/standard.yaml, or a path
+    n: 200                            # members
+    seed: 2                           # the family's seed (train and test families differ here)
+    scenarios: [paper-reference, S1-C1, S1-C2, S2]
+    controllers: [rac, raci, smc, npdgb, pid, ardusub]
+    seeds: [1]                        # SITL noise seeds
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import difflib
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from autopilot.allocation import axis_authority
+from autopilot.config import CONFIG_DIR, CONTROLLERS, ConfigError, PlantConfig, VehicleConfig, load_vehicle
+from autopilot.flight import fly_scenario
+from sitl.disturbances import ParameterChange
+from sitl.family import FamilySpec, load_spec, perturb, sample_family
+from sitl.scenarios import SCENARIOS, get_scenario
+
+NOMINAL = -1
+"""The plant index of the vehicle file's own plant."""
+AXES_REPORTED = ("z", "yaw")
+INDICES = ("rmse", "iae", "ise", "energy", "max_abs_e", "settle_s")
+KEY_COLUMNS = ("plant", "scenario", "controller", "seed")
+SPEC_KEYS = ("vehicle", "family", "n", "seed", "scenarios", "controllers", "seeds")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run: everything a worker needs, picklable (no open files, no callables)."""
+
+    config: VehicleConfig
+    plant_index: int
+    plant_values: Mapping[str, float]
+    scenario: str
+    controller: str
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, str, str]:
+        return (str(self.plant_index), self.scenario, self.controller, str(self.seed))
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Fly one task and return its row (the function a worker runs, local or on Dask)."""
+    plant = (
+        task.config.plant if task.plant_index == NOMINAL else perturb(task.config.plant, task.plant_values)
+    )
+    r = fly_scenario(
+        task.config, task.scenario, controller=task.controller, plant=plant, seed=task.seed, trace=True
+    )
+    row: dict[str, Any] = dict(zip(KEY_COLUMNS, task.key, strict=True))
+    row["completed"] = int(r.completed)
+    row["duration_s"] = repr(r.sim_s)
+    row["static_z_n"] = repr(static_depth_force_n(plant, task.scenario))
+    row["authority_z_n"] = repr(axis_authority(plant.thrusters, 2))
+    for axis in AXES_REPORTED:
+        for name in INDICES:
+            v = r.axes[axis][name]
+            row[f"{axis}_{name}"] = "" if v is None else repr(float(v))
+    # share of the flight with Λ at its bound, for the adaptive laws (NaN: the law has none)
+    params = getattr(task.config.autopilot, task.controller, {})
+    for j, axis in enumerate(AXES_REPORTED):
+        p = params.get(axis) if isinstance(params, Mapping) else None
+        lam_max = getattr(p, "Lambda_max", None)
+        frac = r.trace.fraction_at(j, lam_max) if (lam_max is not None and r.trace is not None) else math.nan
+        row[f"{axis}_lambda_at_max"] = "" if math.isnan(frac) else repr(frac)
+    for name, v in task.plant_values.items():
+        row[f"p_{name}"] = repr(float(v))
+    return row
+
+
+def static_depth_force_n(plant: PlantConfig, scenario: str) -> float:
+    """|B − W| the depth axis must hold for the scenario on this plant (after any buoyancy step)."""
+    B = plant.buoyancy_n
+    for ev in get_scenario(scenario).events_for(plant):
+        if isinstance(ev, ParameterChange) and ev.buoyancy_n is not None:
+            B = ev.buoyancy_n
+    return abs(B - plant.weight_n)
+
+
+def columns(dimension_names: Sequence[str]) -> list[str]:
+    cols = [*KEY_COLUMNS, "completed", "duration_s", "static_z_n", "authority_z_n"]
+    cols += [f"{a}_{n}" for a in AXES_REPORTED for n in INDICES]
+    cols += [f"{a}_lambda_at_max" for a in AXES_REPORTED]
+    cols += [f"p_{n}" for n in dimension_names]
+    return cols
+
+
+# --------------------------------------------------------------------------- executing
+
+
+def run_tasks(
+    tasks: Sequence[Task],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    description: str = "runs",
+    pool: concurrent.futures.Executor | None = None,
+) -> Iterator[dict[str, Any]]:
+    """Rows of ``tasks`` as they finish: a local process pool (``pool`` if given, kept by the
+    caller across calls, as the tuner does), or Dask at ``scheduler``."""
+    if not tasks:
+        return
+    bar = _progress(len(tasks), description) if progress else None
+    try:
+        if pool is not None:
+            yield from _run_pool(pool, tasks, bar)
+        elif scheduler is not None:
+            yield from _run_dask(tasks, scheduler, bar)
+        elif workers == 1:
+            for t in tasks:
+                yield run_task(t)
+                if bar is not None:
+                    bar.update(1)
+        else:
+            with local_pool(workers) as own:
+                yield from _run_pool(own, tasks, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def local_pool(workers: int | None = None) -> concurrent.futures.ProcessPoolExecutor:
+    """Worker processes on this machine (default one per core)."""
+    return concurrent.futures.ProcessPoolExecutor(max_workers=workers or max(1, os.cpu_count() or 1))
+
+
+def _run_pool(pool: concurrent.futures.Executor, tasks: Sequence[Task], bar: Any) -> Iterator[dict[str, Any]]:
+    futures = [pool.submit(run_task, t) for t in tasks]
+    try:
+        for fut in concurrent.futures.as_completed(futures):
+            yield fut.result()
+            if bar is not None:
+                bar.update(1)
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def _run_dask(tasks: Sequence[Task], scheduler: str, bar: Any) -> Iterator[dict[str, Any]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise CampaignError(
+            "--scheduler needs Dask distributed: pip install 'rac-autopilot[cluster]'"
+        ) from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except OSError as exc:
+        raise CampaignError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+    with client:
+        futures = client.map(run_task, list(tasks), pure=False)
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            client.cancel(futures)
+
+
+def _progress(total: int, description: str) -> Any:
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=description, unit="run", dynamic_ncols=True, smoothing=0.1)
+
+
+class CampaignError(RuntimeError):
+    """A campaign that cannot run; the message says why (the CLI prints it, exit 2)."""
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    vehicle: str
+    family: FamilySpec
+    n: int
+    seed: int
+    scenarios: tuple[str, ...]
+    controllers: tuple[str, ...]
+    seeds: tuple[int, ...]
+    path: str = "(inline)"
+
+
+def _resolve_family(name: str, base: Path) -> Path:
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml") or "/" in name:
+        return p if p.is_absolute() or p.exists() else base / p
+    return CONFIG_DIR / "families" / f"{name}.yaml"
+
+
+def parse_campaign(data: object, path: str = "(inline)") -> CampaignSpec:
+    if not isinstance(data, Mapping):
+        raise ConfigError(path, "(top level)", "a mapping with " + ", ".join(SPEC_KEYS), type(data).__name__)
+    for key in data:
+        if key not in SPEC_KEYS:
+            close = difflib.get_close_matches(str(key), SPEC_KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(path, str(key), "one of " + ", ".join(SPEC_KEYS) + hint)
+
+    def names(key: str, known: Sequence[str], default: Sequence[str]) -> tuple[str, ...]:
+        v = data.get(key, list(default))
+        if not isinstance(v, list) or not v or not all(isinstance(x, str) and x in known for x in v):
+            raise ConfigError(path, key, f"a non-empty list among {', '.join(known)}", v)
+        return tuple(v)
+
+    def integer(key: str, default: int, lo: int) -> int:
+        v = data.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ConfigError(path, key, f"an integer >= {lo}", v)
+        return v
+
+    vehicle = data.get("vehicle", "leonard")
+    if not isinstance(vehicle, str) or not vehicle:
+        raise ConfigError(path, "vehicle", "a vehicle file or name", vehicle)
+    fam = data.get("family", "standard")
+    if isinstance(fam, Mapping):
+        from sitl.family import parse_spec
+
+        family = parse_spec(fam, f"{path}: family")
+    elif isinstance(fam, str):
+        family = load_spec(_resolve_family(fam, Path(path).parent))
+    else:
+        raise ConfigError(path, "family", "a family spec file, name or mapping", fam)
+    seeds = data.get("seeds", [1])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+        raise ConfigError(path, "seeds", "a non-empty list of integers >= 0", seeds)
+    return CampaignSpec(
+        vehicle=vehicle,
+        family=family,
+        n=integer("n", 200, 1),
+        seed=integer("seed", 2, 0),
+        scenarios=names("scenarios", list(SCENARIOS), list(SCENARIOS)),
+        controllers=names("controllers", list(CONTROLLERS), list(CONTROLLERS)),
+        seeds=tuple(seeds),
+        path=path,
+    )
+
+
+def load_campaign(path: str | Path) -> CampaignSpec:
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(p, "(file)", "an existing campaign spec") from None
+    except OSError as exc:
+        raise ConfigError(p, "(file)", f"a readable file ({exc.strerror})") from None
+    except yaml.YAMLError:
+        raise ConfigError(p, "(syntax)", "valid YAML") from None
+    return parse_campaign(data, str(p))
+
+
+def build_tasks(
+    config: VehicleConfig,
+    family: FamilySpec,
+    n: int,
+    family_seed: int,
+    scenarios: Iterable[str],
+    controllers: Iterable[str],
+    seeds: Iterable[int],
+    *,
+    nominal: bool = True,
+) -> tuple[list[Task], list[str]]:
+    """Every run of the set (the nominal plant first), and the family's dimension names."""
+    members = sample_family(family, config.plant, n, family_seed)
+    dims = list(members[0].values) if members else []
+    plants: list[tuple[int, Mapping[str, float]]] = [(NOMINAL, {})] if nominal else []
+    plants += [(m.index, m.values) for m in members]
+    tasks = [
+        Task(config, i, values, sc, c, s)
+        for c in controllers
+        for sc in scenarios
+        for s in seeds
+        for i, values in plants
+    ]
+    return tasks, dims
+
+
+# --------------------------------------------------------------------------- results
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open(newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out_dir: Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    config: VehicleConfig | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, str]]:
+    """Fly what is not in ``out_dir/runs.csv`` yet, append it, and return every row."""
+    config = config or load_vehicle(spec.vehicle)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "vehicle": config.name,
+        "family": spec.family.name,
+        "family_digest": spec.family.digest(),
+        "n": spec.n,
+        "seed": spec.seed,
+    }
+    meta_path = out_dir / "campaign.json"
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text(encoding="utf-8"))
+        if {k: old.get(k) for k in meta} != meta:
+            raise CampaignError(
+                f"{out_dir}: holds a different campaign ({old.get('vehicle')}, family {old.get('family')}, "
+                f"n {old.get('n')}, seed {old.get('seed')}); use another --out"
+            )
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    tasks, dims = build_tasks(
+        config, spec.family, spec.n, spec.seed, spec.scenarios, spec.controllers, spec.seeds
+    )
+    runs_path = out_dir / "runs.csv"
+    rows = read_rows(runs_path)
+    done = {tuple(r[k] for k in KEY_COLUMNS) for r in rows}
+    todo = [t for t in tasks if t.key not in done]
+    cols = columns(dims)
+    new_file = not runs_path.exists() or runs_path.stat().st_size == 0
+    with runs_path.open("a", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        if new_file:
+            writer.writeheader()
+        for row in run_tasks(
+            todo,
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            description=f"campaign {config.name}",
+        ):
+            writer.writerow(row)
+            f.flush()
+            rows.append({k: str(row.get(k, "")) for k in cols})
+            if on_row is not None:
+                on_row(row)
+    return rows
+
+
+def _f(v: str | None) -> float:
+    try:
+        return float(v) if v not in (None, "") else math.nan
+    except ValueError:
+        return math.nan
+
+
+def holdable(row: Mapping[str, str]) -> bool:
+    """The plant's thrusters can hold its static depth load (|B − W| after the scenario's
+    buoyancy step) with a margin of 10 % of their authority; otherwise no law can."""
+    static, authority = _f(row.get("static_z_n")), _f(row.get("authority_z_n"))
+    return not (math.isfinite(static) and math.isfinite(authority)) or static <= 0.9 * authority
+
+
+def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
+    """Per controller, scenario and axis: nominal RMSE, and p50/p90/max over the family with
+    their ratio to nominal (family rows only: plant ≥ 0), and the share of runs with Λ at Λ*."""
+    groups: dict[tuple[str, str, str], dict[str, list[float]]] = {}
+    for r in rows:
+        for axis in AXES_REPORTED:
+            g = groups.setdefault(
+                (r["controller"], r["scenario"], axis), {"nom": [], "fam": [], "lam": [], "feasible": []}
+            )
+            v = _f(r.get(f"{axis}_rmse"))
+            if int(r["plant"]) == NOMINAL:
+                g["nom"].append(v)
+            else:
+                g["fam"].append(v)
+                g["lam"].append(_f(r.get(f"{axis}_lambda_at_max")))
+                if holdable(r):
+                    g["feasible"].append(v)
+    out = []
+    for (controller, scenario, axis), g in sorted(groups.items()):
+        fam = np.array([v for v in g["fam"] if math.isfinite(v)])
+        nom = float(np.mean(g["nom"])) if g["nom"] else math.nan
+        p50, p90, mx = (
+            (float(np.percentile(fam, 50)), float(np.percentile(fam, 90)), float(fam.max()))
+            if fam.size
+            else (math.nan,) * 3
+        )
+        lam = [v for v in g["lam"] if math.isfinite(v)]
+        feas = np.array([v for v in g["feasible"] if math.isfinite(v)])
+        out.append(
+            {
+                "controller": controller,
+                "scenario": scenario,
+                "axis": axis,
+                "n": int(fam.size),
+                "nominal": nom,
+                "p50": p50,
+                "p90": p90,
+                "max": mx,
+                "p50_ratio": p50 / nom if nom > 0 else math.nan,
+                "p90_ratio": p90 / nom if nom > 0 else math.nan,
+                "max_ratio": mx / nom if nom > 0 else math.nan,
+                "lambda_at_max": float(np.mean(lam)) if lam else math.nan,
+                "n_holdable": int(feas.size),
+                "p90_holdable": float(np.percentile(feas, 90)) if feas.size else math.nan,
+            }
+        )
+    return out
+
+
+def format_summary(summary: Sequence[Mapping[str, Any]]) -> str:
+    lines = [
+        f"{'controller':10s} {'scenario':16s} {'axis':4s} {'n':>4s} {'nominal':>9s} {'p50':>9s} {'p90':>9s}"
+        f" {'max':>9s} {'p90/nom':>8s} {'Λ@Λ*':>6s} {'holdable':>8s} {'p90 hold':>9s}"
+    ]
+    for s in summary:
+        lam = s["lambda_at_max"]
+        lines.append(
+            f"{s['controller']:10s} {s['scenario']:16s} {s['axis']:4s} {s['n']:4d} {s['nominal']:9.4f}"
+            f" {s['p50']:9.4f} {s['p90']:9.4f} {s['max']:9.4f} {s['p90_ratio']:8.2f}"
+            f" {'' if math.isnan(lam) else f'{lam:6.2f}':6s} {s['n_holdable']:8d} {s['p90_holdable']:9.4f}"
+        )
+    return "\n".join(lines)
+
+
+def with_gains(
+    config: VehicleConfig, controller: str, gains: Mapping[str, Mapping[str, float]]
+) -> VehicleConfig:
+    """``config`` with some of one controller's per-axis gains replaced (tuning's trials)."""
+    ap = config.autopilot
+    section = dict(getattr(ap, controller))
+    for axis, values in gains.items():
+        section[axis] = dataclasses.replace(section[axis], **values)
+    return dataclasses.replace(config, autopilot=dataclasses.replace(ap, **{controller: section}))
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def cli(args: Any) -> int:
+    """`autopilot campaign SPEC`: exit 0 when every run is in the results, 2 for a bad spec."""
+    import sys
+
+    try:
+        spec = load_campaign(args.spec)
+        if args.n is not None:
+            spec = dataclasses.replace(spec, n=int(args.n))
+        if args.controllers:
+            names = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+            bad = [c for c in names if c not in CONTROLLERS]
+            if bad or not names:
+                raise ConfigError(
+                    "--controllers", ",".join(bad) or "(empty)", f"names among {', '.join(CONTROLLERS)}"
+                )
+            spec = dataclasses.replace(spec, controllers=names)
+        config = load_vehicle(spec.vehicle)
+    except ConfigError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("campaigns") / Path(spec.path).stem
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"autopilot: error: --out {out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
+        return 2
+    total = spec.n + 1
+    print(
+        f"campaign {Path(spec.path).stem}: {config.name}, family {spec.family.name}"
+        f" (n {spec.n}, seed {spec.seed}) "
+        f"+ nominal = {total} plants × {len(spec.scenarios)} scenarios × {len(spec.controllers)} controllers"
+        f" × {len(spec.seeds)} seeds → {out}",
+        file=sys.stderr,
+    )
+    try:
+        rows = run_campaign(
+            spec,
+            out,
+            workers=None if args.workers is None else int(args.workers),
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            config=config,
+        )
+    except CampaignError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
+        return 2
+    summary = summarise(rows)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    print(format_summary(summary))
+    print(f"runs: {out / 'runs.csv'}  summary: {out / 'summary.json'}", file=sys.stderr)
+    return 0

@@ -1,0 +1,566 @@
+"""Robust gain tuning: the paper's Section V-C procedure made systematic, the same for every law.
+
+    autopilot tune --vehicle leonard --controller raci [--trials 30] [--plants 10] [--out DIR]
+
+What is optimised, for each controlled axis of the paper (depth z and yaw):
+
+- the objective is the **p90 of RMSE over a training family** (over the plants whose thrusters
+  can hold the scenario's static depth load at all, ``autopilot.campaign.holdable``) (the standard family of
+  ``configs/families/``, seed 1 — never the test family's seed), summed over the scenarios that
+  exercise the axis (z: paper-reference, S1-C1, S2; yaw: paper-reference, S1-C2, S2), in m or
+  rad: the same objective for every law, whatever gains it starts from;
+- under **one shared energy budget**: the mean ∫|τ|dt of the training runs may not exceed the
+  mean of their caps, each the run's duration × (the static force its plant needs — |B − W|
+  for depth, with the scenario's buoyancy step — plus ``BUDGET_FRACTION`` of the axis'
+  authority, what the allocator delivers to that axis alone,
+  ``autopilot.allocation.axis_authority``). The cap depends on the vehicle and the plants
+  only, never on the law; a trial above it is infeasible (an Optuna constraint), not merely
+  penalised;
+- searched by Optuna's TPE sampler (seeded), its study kept in SQLite (``--storage``), so a
+  search resumes and can run from several processes. Every gain of the law is searched, over
+  ranges stated relative to the axis' authority (so the same space fits any vehicle). A winner
+  within ``EDGE_FRACTION`` of a bound (in log space) widens that bound ×``WIDEN`` and the
+  search goes on, so no winner sits on an edge of its range.
+
+z and yaw are two studies flown together: one trial of each shares its flights (the axes are
+allocated from separate thruster blocks on Leonard and nearly decoupled elsewhere), which
+halves the cost. Flights are :func:`autopilot.flight.fly_scenario` on the campaign engine.
+Cost is kept down by common random numbers: the same ``--plants`` training members and seeds
+for every trial, as ``shared/docs/findings.md`` suggests; the winner is then flown on
+``--check`` further training members and reported.
+
+Output: ``gains-<vehicle>-<controller>.yaml`` (a block for the vehicle file; ``--apply``
+writes it into the vehicle file itself) and ``tune-<vehicle>-<controller>.json``, the record
+of how it was found, from which ``docs/tuning.md`` is regenerated (``--doc``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autopilot.allocation import axis_authority
+from autopilot.campaign import NOMINAL, Task, holdable, local_pool, run_tasks, with_gains
+from autopilot.config import AXES, VehicleConfig
+from sitl.family import FamilySpec, sample_family
+
+AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
+    "z": ("paper-reference", "S1-C1", "S2"),
+    "yaw": ("paper-reference", "S1-C2", "S2"),
+}
+BUDGET_FRACTION = 0.4
+"""Mean |τ| allowed beyond the static need, as a fraction of the axis' authority (every law)."""
+EDGE_FRACTION = 0.03
+WIDEN = 3.0
+TRAIN_SEED = 1
+"""The training family's seed; the test family of the report uses another (2)."""
+
+# Search space per law: name → (low, high, log, unit). Unit "A" multiplies by the axis'
+# authority (N or N·m), "A/m" by authority per metre (or radian) of error, "1" is as given.
+Space = Mapping[str, tuple[float, float, bool, str]]
+SPACES: dict[str, Space] = {
+    "rac": {
+        "beta": (0.3, 10.0, True, "1"),
+        "sigma0": (0.3, 30.0, True, "1"),
+        "Gamma": (0.5, 500.0, True, "A"),
+        "mu": (0.001, 0.2, True, "1"),
+        "lambda_min": (0.01, 1.0, True, "A"),
+        "Lambda_max": (0.2, 10.0, True, "A"),
+    },
+    "raci": {
+        "beta": (0.3, 10.0, True, "1"),
+        "sigma0": (0.3, 30.0, True, "1"),
+        "Gamma": (0.5, 500.0, True, "A"),
+        "mu": (0.001, 0.2, True, "1"),
+        "lambda_min": (0.01, 1.0, True, "A"),
+        "Lambda_max": (0.2, 10.0, True, "A"),
+        "Gamma_b": (0.05, 100.0, True, "A"),
+        "leak": (0.005, 5.0, True, "1"),
+    },
+    "smc": {
+        "K": (0.05, 10.0, True, "A"),
+        "beta": (0.3, 10.0, True, "1"),
+        "sigma0": (0.3, 30.0, True, "1"),
+    },
+    "npdgb": {
+        "kp": (0.5, 500.0, True, "A"),
+        "kd": (0.1, 200.0, True, "A"),
+        "sat_p": (0.05, 3.0, True, "A"),
+        "sat_d": (0.05, 3.0, True, "A"),
+    },
+    "pid": {
+        "kp": (0.5, 500.0, True, "A"),
+        "ki": (0.05, 500.0, True, "A"),
+        "kd": (0.1, 200.0, True, "A"),
+        "i_max": (0.02, 2.0, True, "A"),
+    },
+    "ardusub": {
+        "pos_p": (0.3, 30.0, True, "1"),
+        "vel_p": (0.3, 100.0, True, "1"),
+        "vel_i": (0.01, 100.0, True, "1"),
+        "acc_p": (0.005, 5.0, True, "1"),
+        "acc_i": (0.005, 20.0, True, "1"),
+    },
+}
+TIED = {"rac": {"Lambda0": "lambda_min"}, "raci": {"Lambda0": "lambda_min"}}
+"""Parameters set from a searched one: Λ(0) = λ (every flight starts at the floor). A drawn λ
+above the drawn Λ* is lowered to Λ* (the law needs λ ≤ Λ*)."""
+FIXED = {"raci": {"bias_max": ("A", 1.0)}}
+"""Bounds that are physics, not gains: |d̂| ≤ the axis' authority."""
+
+
+class TuneError(RuntimeError):
+    """A search that found nothing usable; the message says what to do."""
+
+
+@dataclass
+class Bounds:
+    low: float
+    high: float
+    log: bool
+
+
+def space_for(controller: str, config: VehicleConfig, axis: str) -> dict[str, Bounds]:
+    if controller not in SPACES:
+        raise ValueError(
+            f"no search space for controller {controller!r}: expected one of {', '.join(SPACES)}"
+        )
+    A = axis_authority(config.thrusters, AXES.index(axis))
+    out = {}
+    for name, (lo, hi, log, unit) in SPACES[controller].items():
+        k = A if unit == "A" else 1.0
+        out[name] = Bounds(lo * k, hi * k, log)
+    return out
+
+
+def run_energy_cap(config: VehicleConfig, axis: str, row: Mapping[str, Any]) -> float:
+    """The ∫|τ|dt one run may use, the same for every law: over the run's duration, the static
+    force the plant needs (|B − W| for depth, with any buoyancy step of the scenario; 0 for
+    yaw) plus ``BUDGET_FRACTION`` of the axis' authority."""
+    A = axis_authority(config.thrusters, AXES.index(axis))
+    static = float(row.get("static_z_n") or 0.0) if axis == "z" else 0.0
+    return (static + BUDGET_FRACTION * A) * float(row.get("duration_s") or 60.0)
+
+
+def on_edge(value: float, b: Bounds) -> str | None:
+    """'low' or 'high' when ``value`` is within EDGE_FRACTION of that bound (log space if log)."""
+    if b.log:
+        lo, hi, v = math.log(b.low), math.log(b.high), math.log(value)
+    else:
+        lo, hi, v = b.low, b.high, value
+    span = hi - lo
+    if span <= 0:
+        return None
+    if v - lo <= EDGE_FRACTION * span:
+        return "low"
+    if hi - v <= EDGE_FRACTION * span:
+        return "high"
+    return None
+
+
+@dataclass
+class AxisStudy:
+    axis: str
+    study: Any
+    bounds: dict[str, Bounds]
+    cap: float
+    nominal_rmse: dict[str, float]
+
+
+def _suggest(trial: Any, bounds: Mapping[str, Bounds]) -> dict[str, float]:
+    return {n: trial.suggest_float(n, b.low, b.high, log=b.log) for n, b in bounds.items()}
+
+
+def _full_gains(
+    controller: str, config: VehicleConfig, axis: str, values: Mapping[str, float]
+) -> dict[str, float]:
+    gains = dict(values)
+    if "lambda_min" in gains and "Lambda_max" in gains:
+        gains["lambda_min"] = min(gains["lambda_min"], gains["Lambda_max"])  # λ ≤ Λ* (Remark 2)
+    for tied, src in TIED.get(controller, {}).items():
+        gains[tied] = gains[src]
+    A = axis_authority(config.thrusters, AXES.index(axis))
+    for name, (unit, k) in FIXED.get(controller, {}).items():
+        gains[name] = k * (A if unit == "A" else 1.0)
+    return gains
+
+
+def tune(
+    config: VehicleConfig,
+    controller: str,
+    family: FamilySpec,
+    *,
+    trials: int = 30,
+    plants: int = 10,
+    check: int = 0,
+    seeds: Sequence[int] = (1,),
+    storage: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    sampler_seed: int = 0,
+    progress: bool = True,
+    axes: Sequence[str] = ("z", "yaw"),
+) -> dict[str, Any]:
+    """Run the search and return the record (gains per axis and how they were found)."""
+    pool = None if scheduler is not None else local_pool(workers)
+    try:
+        return _search(
+            config,
+            controller,
+            family,
+            trials=trials,
+            plants=plants,
+            check=check,
+            seeds=seeds,
+            storage=storage,
+            scheduler=scheduler,
+            sampler_seed=sampler_seed,
+            progress=progress,
+            axes=axes,
+            pool=pool,
+        )
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+
+
+def _search(
+    config: VehicleConfig,
+    controller: str,
+    family: FamilySpec,
+    *,
+    trials: int = 30,
+    plants: int = 10,
+    check: int = 0,
+    seeds: Sequence[int] = (1,),
+    storage: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    sampler_seed: int = 0,
+    progress: bool = True,
+    axes: Sequence[str] = ("z", "yaw"),
+    pool: Any = None,
+) -> dict[str, Any]:
+    """Run the search and return the record (gains per axis and how they were found)."""
+    try:
+        import optuna
+    except ImportError:
+        raise RuntimeError("autopilot tune needs Optuna: pip install 'rac-autopilot[campaign]'") from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    members = sample_family(family, config.plant, max(plants + check, 1), TRAIN_SEED)
+    train, held = members[:plants], members[plants : plants + check]
+    scenarios = sorted({s for a in axes for s in AXIS_SCENARIOS[a]})
+
+    def tasks_for(cfg: VehicleConfig, which: Sequence[Any], nominal: bool) -> list[Task]:
+        pl = ([(NOMINAL, {})] if nominal else []) + [(m.index, m.values) for m in which]
+        return [Task(cfg, i, v, sc, controller, s) for sc in scenarios for s in seeds for i, v in pl]
+
+    # the nominal plant under the vehicle file's gains: recorded as the starting point
+    base_rows = list(run_tasks(tasks_for(config, [], True), scheduler=scheduler, pool=pool))
+    nominal = {
+        a: {r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in AXIS_SCENARIOS[a]}
+        for a in axes
+    }
+    studies: dict[str, AxisStudy] = {}
+    for k, a in enumerate(axes):
+        cap = BUDGET_FRACTION * axis_authority(config.thrusters, AXES.index(a))
+        name = f"{config.name}-{controller}-{a}"
+        sampler = optuna.samplers.TPESampler(seed=sampler_seed + k, n_startup_trials=8)
+        study = optuna.create_study(
+            study_name=name, storage=storage, sampler=sampler, direction="minimize", load_if_exists=True
+        )
+        studies[a] = AxisStudy(a, study, space_for(controller, config, a), cap, nominal[a])
+
+    history: list[dict[str, Any]] = []
+    widened: list[dict[str, Any]] = []
+
+    def objective_rows(
+        rows: Sequence[Mapping[str, Any]], st: AxisStudy
+    ) -> tuple[float, float, float, dict[str, float]]:
+        """Score (Σ p90/nominal), mean energy, the budget excess (> 0: infeasible), p90s."""
+        score, energy, caps, p90s = 0.0, [], [], {}
+        for sc in AXIS_SCENARIOS[st.axis]:
+            mine = [r for r in rows if r["scenario"] == sc]
+            # a plant that cannot hold its static depth load tells nothing about the law
+            held = [r for r in mine if holdable(r)] or mine
+            p90 = float(np.percentile([float(r[f"{st.axis}_rmse"]) for r in held], 90))
+            p90s[sc] = p90
+            score += p90
+            energy += [float(r[f"{st.axis}_energy"]) for r in mine]
+            caps += [run_energy_cap(config, st.axis, r) for r in mine]
+        mean_e, mean_cap = float(np.mean(energy)), float(np.mean(caps))
+        return score, mean_e, mean_e / mean_cap - 1.0, p90s
+
+    def run_round(n_trials: int, label: str) -> None:
+        bar = None
+        if progress:
+            try:
+                from tqdm import tqdm
+
+                bar = tqdm(total=n_trials, desc=f"tune {config.name} {controller} ({label})", unit="trial")
+            except ImportError:
+                bar = None
+        for _ in range(n_trials):
+            asked = {a: st.study.ask() for a, st in studies.items()}
+            gains = {
+                a: _full_gains(controller, config, a, _suggest(asked[a], studies[a].bounds)) for a in studies
+            }
+            cfg = with_gains(config, controller, gains)
+            rows = list(run_tasks(tasks_for(cfg, train, False), scheduler=scheduler, pool=pool))
+            for a, st in studies.items():
+                score, energy, excess, p90s = objective_rows(rows, st)
+                t = asked[a]
+                t.set_constraint("energy", excess)
+                t.set_user_attr("energy_excess", excess)
+                t.set_user_attr("energy", energy)
+                t.set_user_attr("p90", p90s)
+                st.study.tell(t, score)
+                history.append({"axis": a, "trial": t.number, "score": score, "energy": energy, **t.params})
+            if bar is not None:
+                best = {a: _best_value(st.study) for a, st in studies.items()}
+                bar.set_postfix({a: f"{v:.3f}" for a, v in best.items()})
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+
+    run_round(trials, "search")
+    for _round in range(2):  # a winner on an edge widens that edge and the search goes on
+        edges = {}
+        for a, st in studies.items():
+            best = _best_trial(st.study)
+            if best is None:
+                continue
+            for n, b in st.bounds.items():
+                side = on_edge(best.params[n], b)
+                if side == "low":
+                    b.low /= WIDEN
+                    edges[(a, n)] = side
+                elif side == "high":
+                    b.high *= WIDEN
+                    edges[(a, n)] = side
+        if not edges:
+            break
+        widened.append({f"{a}.{n}": side for (a, n), side in edges.items()})
+        run_round(max(trials // 2, 5), "widened")
+
+    result_gains: dict[str, dict[str, float]] = {}
+    axes_record: dict[str, Any] = {}
+    for a, st in studies.items():
+        best = _best_trial(st.study)
+        if best is None:
+            raise TuneError(
+                f"no trial met the energy budget for axis {a}; run more --trials (the study resumes)"
+            )
+        result_gains[a] = _full_gains(controller, config, a, best.params)
+        axes_record[a] = {
+            "score": best.value,
+            "energy": best.user_attrs["energy"],
+            "energy_excess": best.user_attrs["energy_excess"],
+            "allowance_beyond_static": st.cap,
+            "train_p90": best.user_attrs["p90"],
+            "nominal_rmse_before": st.nominal_rmse,
+            "bounds": {n: [b.low, b.high, b.log] for n, b in st.bounds.items()},
+            "edges": {n: on_edge(best.params[n], b) for n, b in st.bounds.items()},
+            "trials": len(st.study.trials),
+        }
+    if check:
+        cfg = with_gains(config, controller, result_gains)
+        rows = list(run_tasks(tasks_for(cfg, held, False), scheduler=scheduler, pool=pool, progress=progress))
+        for a, st in studies.items():
+            score, energy, _, p90s = objective_rows(rows, st)
+            axes_record[a]["check"] = {"plants": len(held), "score": score, "energy": energy, "p90": p90s}
+    return {
+        "vehicle": config.name,
+        "controller": controller,
+        "date": _dt.date.today().isoformat(),
+        "family": family.name,
+        "family_digest": family.digest(),
+        "train_seed": TRAIN_SEED,
+        "train_plants": [m.index for m in train],
+        "check_plants": [m.index for m in held],
+        "sim_seeds": list(seeds),
+        "scenarios": {a: list(AXIS_SCENARIOS[a]) for a in axes},
+        "budget_fraction": BUDGET_FRACTION,
+        "sampler": f"optuna TPE (seed {sampler_seed}), {trials} trials + widening rounds",
+        "widened": widened,
+        "gains": result_gains,
+        "axes": axes_record,
+        "history": history,
+    }
+
+
+def _best_trial(study: Any) -> Any:
+    feasible = [
+        t for t in study.trials if t.value is not None and t.user_attrs.get("energy_excess", 0.0) <= 0.0
+    ]
+    return min(feasible, key=lambda t: t.value) if feasible else None
+
+
+def _best_value(study: Any) -> float:
+    t = _best_trial(study)
+    return math.nan if t is None else float(t.value)
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.0f}"
+
+
+def gains_block(record: Mapping[str, Any], config: VehicleConfig) -> str:
+    """The controller's section for the vehicle file: tuned axes from the record, others kept."""
+    controller = record["controller"]
+    section = getattr(config.autopilot, controller)
+    lines = [f"  {controller}:  # autopilot tune, {record['date']}: docs/tuning.md"]
+    for axis in AXES:
+        if axis not in section:
+            continue
+        p = dataclasses.asdict(section[axis])
+        p.update(record["gains"].get(axis, {}))
+        body = ", ".join(f"{k}: {_fmt(float(v))}" for k, v in p.items())
+        lines.append(f"    {axis + ':':6s} {{{body}}}")
+    return "\n".join(lines) + "\n"
+
+
+def apply_to_vehicle_file(path: Path, block: str, controller: str) -> None:
+    """Replace the controller's section under ``autopilot:`` in the vehicle file with ``block``."""
+    text = path.read_text(encoding="utf-8")
+    pattern = re.compile(rf"^  {re.escape(controller)}:.*\n(?:    .*\n|\s*#.*\n)*", re.MULTILINE)
+    if not pattern.search(text):
+        raise ValueError(f"{path}: no 'autopilot.{controller}' section to replace")
+    path.write_text(pattern.sub(lambda _m: block, text, count=1), encoding="utf-8")
+
+
+def write_record(record: Mapping[str, Any], out_dir: Path, config: VehicleConfig) -> tuple[Path, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = f"{record['vehicle']}-{record['controller']}"
+    rec_path = out_dir / f"tune-{stem}.json"
+    rec_path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    block_path = out_dir / f"gains-{stem}.yaml"
+    block_path.write_text(gains_block(record, config), encoding="utf-8")
+    return rec_path, block_path
+
+
+def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
+    """docs/tuning.md, generated from the tuning records."""
+    out = [
+        "# Tuning: every gain flown, and how it was found",
+        "",
+        "Generated by `autopilot tune --doc docs/tuning.md` from the records in `configs/tuning/`;",
+        "do not edit by hand. The method is `autopilot/tune.py`'s docstring: the p90 of RMSE over a",
+        f"training family (seed {TRAIN_SEED}), summed over the scenarios",
+        "of the axis, minimised by Optuna's TPE under one absolute energy cap per axis and vehicle",
+        f"(mean |τ| ≤ {BUDGET_FRACTION:.0%} of the axis' authority) that every law shares. The reported",
+        "figures (docs/results.md, `autopilot report`) are on a separate test family (seed 2).",
+        "",
+        "Table II of the paper is the starting point the RAC's ranges were built around; taken",
+        "literally in SI units it gives about 0.22 m depth RMSE (shared/docs/rac-law.md).",
+        "",
+    ]
+    for rec in sorted(records, key=lambda r: (r["vehicle"], r["controller"])):
+        out += [
+            f"## {rec['vehicle']}: {rec['controller']}",
+            "",
+            f"{rec['sampler']}; {len(rec['train_plants'])} training plants of family "
+            f"`{rec['family']}` ({rec['family_digest']}), SITL seeds {rec['sim_seeds']}, {rec['date']}.",
+            "",
+            "| axis | gain | value | searched over | edge |",
+            "|---|---|---|---|---|",
+        ]
+        for axis, a in rec["axes"].items():
+            for name, value in rec["gains"][axis].items():
+                b = a["bounds"].get(name)
+                rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}" if b else "fixed/tied"
+                edge = a["edges"].get(name) or ""
+                out.append(f"| {axis} | {name} | {_fmt(float(value))} | {rng} | {edge} |")
+        out += [
+            "",
+            "| axis | score | energy (mean ∫\\|τ\\|dt) | of the budget | training p90 RMSE | check |",
+            "|---|---|---|---|---|---|",
+        ]
+        for axis, a in rec["axes"].items():
+            p90 = ", ".join(f"{k} {v:.4f}" for k, v in a["train_p90"].items())
+            chk = a.get("check")
+            chk_s = f"{chk['plants']} plants: {chk['score']:.3f}" if chk else "—"
+            out.append(
+                f"| {axis} | {a['score']:.3f} | {a['energy']:.0f} | {1 + a['energy_excess']:.0%}"
+                f" | {p90} | {chk_s} |"
+            )
+        if rec.get("widened"):
+            out += ["", f"Ranges widened after a winner on an edge: {rec['widened']}."]
+        out.append("")
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def cli(args: Any) -> int:
+    """`autopilot tune`: exit 0 with the gains written, 2 for bad input."""
+    import sys
+
+    from autopilot.campaign import _resolve_family
+    from autopilot.config import ConfigError, load_vehicle
+    from sitl.family import load_spec
+
+    try:
+        config = load_vehicle(args.vehicle)
+        family = load_spec(_resolve_family(args.family, Path.cwd()))
+    except ConfigError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
+        return 2
+    if args.controller not in SPACES:
+        print(f"autopilot: error: --controller: no search space for {args.controller}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"autopilot: error: --out {out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
+        return 2
+    storage = args.storage or f"sqlite:///{(out / 'optuna.sqlite3').resolve()}"
+    try:
+        record = tune(
+            config,
+            args.controller,
+            family,
+            trials=int(args.trials),
+            plants=int(args.plants),
+            check=int(args.check),
+            storage=storage,
+            workers=None if args.workers is None else int(args.workers),
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+        )
+    except TuneError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
+        return 1
+    rec_path, block_path = write_record(record, out, config)
+    print(gains_block(record, config), end="")
+    for axis, a in record["axes"].items():
+        edges = [n for n, e in a["edges"].items() if e]
+        print(
+            f"{axis}: score {a['score']:.3f}, energy {a['energy']:.0f}"
+            f" ({1 + a['energy_excess']:.0%} of the budget)"
+            f"{', on an edge: ' + ', '.join(edges) if edges else ''}",
+            file=sys.stderr,
+        )
+    print(f"record: {rec_path}  gains: {block_path}", file=sys.stderr)
+    if args.apply:
+        apply_to_vehicle_file(Path(config.path), gains_block(record, config), args.controller)
+        print(f"written into {config.path}", file=sys.stderr)
+    if args.doc:
+        records = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(out.glob("tune-*.json"))]
+        Path(args.doc).write_text(tuning_doc(records), encoding="utf-8")
+        print(f"regenerated {args.doc}", file=sys.stderr)
+    return 0

@@ -1,0 +1,198 @@
+"""Campaigns (autopilot/campaign.py): the local pool, a Dask cluster, resuming, the summary, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from autopilot.campaign import (
+    KEY_COLUMNS,
+    NOMINAL,
+    CampaignError,
+    format_summary,
+    parse_campaign,
+    read_rows,
+    run_campaign,
+    summarise,
+)
+from autopilot.config import ConfigError
+
+SMALL = {
+    "vehicle": "leonard",
+    "family": "standard",
+    "n": 3,
+    "seed": 5,
+    "scenarios": ["paper-reference", "S1-C2"],
+    "controllers": ["rac", "pid"],
+    "seeds": [1],
+}
+
+
+def _by_key(rows: list[dict[str, str]]) -> dict[tuple[str, ...], dict[str, str]]:
+    return {tuple(r[k] for k in KEY_COLUMNS): r for r in rows}
+
+
+def test_a_campaign_writes_one_row_per_run_with_the_plant_beside_it(tmp_path: Path) -> None:
+    rows = run_campaign(parse_campaign(SMALL), tmp_path, workers=2, progress=False)
+    assert len(rows) == (3 + 1) * 2 * 2  # (family + nominal) × scenarios × controllers
+    on_disk = read_rows(tmp_path / "runs.csv")
+    assert _by_key(on_disk) == _by_key(rows)
+    member = next(r for r in on_disk if int(r["plant"]) == 0)
+    assert 0.7 <= float(member["p_mass_scale"]) <= 1.3 and "p_thruster_efficiency_6" in member
+    nominal = next(r for r in on_disk if int(r["plant"]) == NOMINAL)
+    assert nominal["p_mass_scale"] == ""  # the vehicle file's own plant
+    assert all(r["completed"] == "1" for r in on_disk)
+
+
+def test_dask_local_cluster_gives_the_local_pools_results(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    local = run_campaign(parse_campaign(SMALL), tmp_path / "local", workers=2, progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        remote = run_campaign(
+            parse_campaign(SMALL), tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        )
+    assert _by_key(remote) == _by_key(local)
+
+
+def test_an_interrupted_campaign_resumes_without_flying_finished_runs(tmp_path: Path) -> None:
+    spec = parse_campaign(SMALL)
+    full = run_campaign(spec, tmp_path / "a", workers=2, progress=False)
+    # an interrupted run: the header and the first five rows made it to disk
+    out = tmp_path / "b"
+    out.mkdir()
+    with (tmp_path / "a" / "runs.csv").open(encoding="utf-8") as f:
+        lines = f.readlines()
+    (out / "runs.csv").write_text("".join(lines[:6]), encoding="utf-8")
+    flown: list[dict] = []
+    resumed = run_campaign(spec, out, workers=2, progress=False, on_row=flown.append)
+    assert len(flown) == len(full) - 5
+    assert _by_key(resumed) == _by_key(full)
+    assert run_campaign(spec, out, workers=1, progress=False, on_row=flown.append) == resumed
+    assert len(flown) == len(full) - 5  # nothing left to fly
+
+
+def test_results_of_another_campaign_are_not_mixed_in(tmp_path: Path) -> None:
+    run_campaign(
+        parse_campaign({**SMALL, "n": 1, "scenarios": ["paper-reference"]}),
+        tmp_path,
+        workers=1,
+        progress=False,
+    )
+    with pytest.raises(CampaignError, match="different campaign"):
+        run_campaign(parse_campaign({**SMALL, "n": 2}), tmp_path, workers=1, progress=False)
+
+
+def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:
+    def row(plant: int, rmse: float) -> dict[str, str]:
+        return {
+            "plant": str(plant),
+            "scenario": "S2",
+            "controller": "rac",
+            "seed": "1",
+            "z_rmse": repr(rmse),
+            "yaw_rmse": "0.1",
+            "z_lambda_at_max": "0.5",
+            "yaw_lambda_at_max": "",
+            "static_z_n": "10",
+            "authority_z_n": "50",
+        }
+
+    rows = [row(NOMINAL, 0.01)] + [row(i, 0.01 * (i + 1)) for i in range(10)]
+    (z,) = [s for s in summarise(rows) if s["axis"] == "z"]
+    assert z["n"] == 10 and z["nominal"] == 0.01
+    assert (
+        z["p50"] == pytest.approx(0.055)
+        and z["p90"] == pytest.approx(0.091)
+        and z["max"] == pytest.approx(0.1)
+    )
+    assert z["p90_ratio"] == pytest.approx(9.1) and z["lambda_at_max"] == 0.5 and z["n_holdable"] == 10
+    assert "rac" in format_summary(summarise(rows))
+
+
+def test_a_plant_that_cannot_hold_its_depth_load_is_counted_apart() -> None:
+    base = {
+        "scenario": "S2",
+        "controller": "pid",
+        "seed": "1",
+        "yaw_rmse": "0.1",
+        "z_lambda_at_max": "",
+        "yaw_lambda_at_max": "",
+        "authority_z_n": "50",
+    }
+    rows = [
+        {**base, "plant": "-1", "z_rmse": "0.01", "static_z_n": "36"},
+        {**base, "plant": "0", "z_rmse": "0.02", "static_z_n": "40"},
+        {**base, "plant": "1", "z_rmse": "0.3", "static_z_n": "63"},
+    ]
+    (z,) = [s for s in summarise(rows) if s["axis"] == "z"]
+    assert z["n"] == 2 and z["n_holdable"] == 1 and z["p90_holdable"] == pytest.approx(0.02)
+    assert math.isclose(z["max"], 0.3)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({**SMALL, "controler": ["rac"]}, "did you mean 'controllers'"),
+        ({**SMALL, "controllers": ["rac", "lqr"]}, "controllers: expected a non-empty list among"),
+        ({**SMALL, "n": 0}, "n: expected an integer >= 1"),
+        ({**SMALL, "scenarios": ["S3"]}, "scenarios: expected"),
+        (
+            {**SMALL, "family": "no-such-family"},
+            "no-such-family.yaml: (file): expected an existing family spec",
+        ),
+    ],
+)
+def test_a_bad_spec_is_refused_with_the_key(data: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=None) as exc:
+        parse_campaign(data, "spec.yaml")
+    assert message in str(exc.value)
+
+
+def test_the_cli_refuses_a_bad_spec_before_flying(tmp_path: Path) -> None:
+    spec = tmp_path / "c.yaml"
+    spec.write_text("vehicle: leonard\nn: 2\ncontrolers: [rac]\n", encoding="utf-8")
+    r = subprocess.run(
+        [sys.executable, "-m", "autopilot.cli", "campaign", str(spec), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "controlers" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o" / "runs.csv").exists()
+
+
+def test_the_cli_flies_a_campaign_and_prints_the_summary(tmp_path: Path) -> None:
+    spec = tmp_path / "c.yaml"
+    spec.write_text(
+        "vehicle: leonard\nfamily: standard\nn: 1\nseed: 5\nscenarios: [paper-reference]\ncontrollers: [smc]\n",
+        encoding="utf-8",
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "autopilot.cli",
+            "campaign",
+            str(spec),
+            "--out",
+            str(tmp_path / "o"),
+            "--workers",
+            "1",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "smc" in r.stdout and "p90" in r.stdout
+    with (tmp_path / "o" / "runs.csv").open(encoding="utf-8") as f:
+        assert len(list(csv.DictReader(f))) == 2
+    assert (tmp_path / "o" / "summary.json").exists()
