@@ -171,7 +171,8 @@ def test_the_cli_refuses_a_bad_spec_before_flying(tmp_path: Path) -> None:
 def test_the_cli_flies_a_campaign_and_prints_the_summary(tmp_path: Path) -> None:
     spec = tmp_path / "c.yaml"
     spec.write_text(
-        "vehicle: leonard\nfamily: standard\nn: 1\nseed: 5\nscenarios: [paper-reference]\ncontrollers: [smc]\n",
+        "vehicle: leonard\nfamily: standard\nn: 1\nseed: 5\n"
+        "scenarios: [paper-reference]\ncontrollers: [smc]\n",
         encoding="utf-8",
     )
     r = subprocess.run(

@@ -1,4 +1,4 @@
-"""Control laws: the paper's RAC, its extension RACI and the baselines (NPDGB, PID, SMC, ArduSub), behind one interface.
+"""Control laws: the paper's RAC, its extension RACI and the baselines, behind one interface.
 
 A law is registered once, in ``_BUILDERS``: its name is also its section of ``autopilot`` in the
 vehicle file (``AutopilotConfig.<name>``) and its entry in ``autopilot.config.CONTROLLERS``.
