@@ -128,3 +128,50 @@ def test_more_thrusters_than_dof() -> None:
     r = a.allocate(tau)
     np.testing.assert_allclose(r.tau_achieved, tau, atol=1e-12)
     np.testing.assert_allclose(r.f_n, np.linalg.pinv(T8) @ tau, atol=1e-12)
+
+
+# ------------------------------------------------------------------ axis priority
+
+
+def _leonard_allocator(priority: tuple[int, ...] | None) -> Allocator:
+    thr = load_vehicle("leonard").thrusters
+    curve = thr.curve
+    n = thr.count
+    return Allocator(
+        thr.effectiveness_matrix(),
+        np.full(n, -curve.max_reverse_n),
+        np.full(n, curve.max_forward_n),
+        priority=priority,
+    )
+
+
+def test_a_pitch_demand_cannot_take_depth_authority_when_pitch_comes_last() -> None:
+    """Finding: a pitch moment cancelling a shifted CG shares the vertical thrusters with depth."""
+    tau = np.array([0.0, 0.0, 40.0, 0.0, 8.0, 0.0])  # 40 N down and 8 N·m of pitch: not both
+    uniform = _leonard_allocator(None).allocate(tau)
+    ordered = _leonard_allocator((0, 0, 0, 1, 1, 0)).allocate(tau)
+    assert uniform.tau_achieved[2] < 30.0 and uniform.saturated[2]  # scaled with pitch
+    assert ordered.tau_achieved[2] == pytest.approx(40.0) and not ordered.saturated[2]
+    assert 0.0 < ordered.tau_achieved[4] < 8.0 and ordered.saturated[4]  # pitch gets what is left
+    lo, hi = -16.6, 21.6
+    assert np.all(ordered.f_n >= lo - 1e-9) and np.all(ordered.f_n <= hi + 1e-9)
+
+
+def test_priority_changes_nothing_while_everything_fits() -> None:
+    tau = np.array([5.0, 1.0, 10.0, 0.5, -1.0, 2.0])
+    a = _leonard_allocator(None).allocate(tau)
+    b = _leonard_allocator((0, 0, 0, 1, 1, 0)).allocate(tau)
+    assert np.allclose(a.f_n, b.f_n) and not b.saturated.any() and b.scale == 1.0
+
+
+def test_a_high_priority_demand_beyond_authority_is_scaled_and_the_low_level_gets_nothing() -> None:
+    tau = np.array([0.0, 0.0, 80.0, 0.0, 3.0, 0.0])  # more depth than the thrusters give
+    r = _leonard_allocator((0, 0, 0, 1, 1, 0)).allocate(tau)
+    assert r.tau_achieved[2] == pytest.approx(49.8, abs=0.1) and r.saturated[2]
+    assert abs(r.tau_achieved[4]) < 1e-6 and r.saturated[4]
+
+
+def test_priority_must_be_one_level_per_axis() -> None:
+    thr = load_vehicle("leonard").thrusters
+    with pytest.raises(ValueError, match="priority"):
+        Allocator(thr.effectiveness_matrix(), np.full(6, -16.6), np.full(6, 21.6), priority=(0, 1))

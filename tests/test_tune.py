@@ -1,0 +1,105 @@
+"""Robust tuning (autopilot/tune.py): search space, budget, edges, outputs, a tiny real search."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from autopilot.allocation import axis_authority
+from autopilot.config import CONFIG_DIR, load_vehicle
+from autopilot.tune import (
+    BUDGET_FRACTION,
+    Bounds,
+    apply_to_vehicle_file,
+    gains_block,
+    on_edge,
+    run_energy_cap,
+    space_for,
+    tune,
+    tuning_doc,
+)
+from sitl.family import load_spec
+
+LEONARD = load_vehicle("leonard")
+
+
+def test_every_law_has_a_space_relative_to_the_axis_authority() -> None:
+    for controller in ("rac", "raci", "smc", "npdgb", "pid", "ardusub"):
+        z, yaw = space_for(controller, LEONARD, "z"), space_for(controller, LEONARD, "yaw")
+        assert z and set(z) == set(yaw)
+        for name in z:
+            assert 0 < z[name].low < z[name].high
+    A_z, A_yaw = axis_authority(LEONARD.thrusters, 2), axis_authority(LEONARD.thrusters, 5)
+    assert space_for("smc", LEONARD, "z")["K"].high == pytest.approx(10.0 * A_z)
+    assert space_for("smc", LEONARD, "yaw")["K"].high == pytest.approx(10.0 * A_yaw)
+    assert set(space_for("npdgb", LEONARD, "z")) == {"kp", "kd", "sat_p", "sat_d"}  # sat_d searched too
+
+
+def test_the_energy_cap_is_the_same_for_every_law_and_follows_the_plant() -> None:
+    row = {"static_z_n": "36.0", "duration_s": "60.0"}
+    A = axis_authority(LEONARD.thrusters, 2)
+    assert run_energy_cap(LEONARD, "z", row) == pytest.approx((36.0 + BUDGET_FRACTION * A) * 60.0)
+    assert run_energy_cap(LEONARD, "yaw", row) == pytest.approx(
+        BUDGET_FRACTION * axis_authority(LEONARD.thrusters, 5) * 60.0
+    )
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [(1.0, "low"), (1.05, "low"), (10.0, None), (95.0, "high"), (100.0, "high"), (3.0, None)],
+)
+def test_a_winner_near_a_bound_is_on_an_edge_in_log_space(value: float, expected: str | None) -> None:
+    assert on_edge(value, Bounds(1.0, 100.0, True)) == expected
+
+
+def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(tmp_path: Path) -> None:
+    family = load_spec(CONFIG_DIR / "families" / "standard.yaml")
+    record = tune(LEONARD, "smc", family, trials=3, plants=1, check=1, workers=1, progress=False)
+    assert record["controller"] == "smc" and record["train_plants"] == [0] and record["check_plants"] == [1]
+    for axis in ("z", "yaw"):
+        gains = record["gains"][axis]
+        bounds = record["axes"][axis]["bounds"]
+        assert set(gains) == {"K", "beta", "sigma0"}
+        for name, value in gains.items():
+            lo, hi, _ = bounds[name]
+            assert lo <= value <= hi
+        assert record["axes"][axis]["energy_excess"] <= 0.0  # the winner meets the budget
+        assert "check" in record["axes"][axis]
+    block = gains_block(record, LEONARD)
+    assert block.startswith("  smc:") and f"K: {record['gains']['z']['K']:.4g}" in block
+    # written into a copy of the vehicle file, it loads and flies with the new gains
+    vehicle = tmp_path / "leonard.yaml"
+    shutil.copy(CONFIG_DIR / "leonard.yaml", vehicle)
+    apply_to_vehicle_file(vehicle, block, "smc")
+    reloaded = load_vehicle(vehicle)
+    assert reloaded.autopilot.smc["z"].K == pytest.approx(record["gains"]["z"]["K"], rel=1e-3)
+    assert reloaded.autopilot.rac == LEONARD.autopilot.rac  # the other sections untouched
+    doc = tuning_doc([json.loads(json.dumps(record))])
+    assert "## leonard: smc" in doc and "| z | K |" in doc
+
+
+def test_the_cli_refuses_bad_input_before_searching(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "autopilot.cli",
+            "tune",
+            "--controller",
+            "smc",
+            "--family",
+            "no-such",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "no-such.yaml" in r.stderr and "Traceback" not in r.stderr
