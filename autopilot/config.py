@@ -15,7 +15,9 @@ Axis order everywhere is η = [x, y, z, φ, θ, ψ] (SNAME), named ``AXES``.
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -50,6 +52,28 @@ class ConfigError(ValueError):
         self.got = got
         shown = "" if got is None else f", got {got!r}"
         super().__init__(f"{self.path}: {key}: expected {expected}{shown}")
+
+
+class UnknownKeyError(ConfigError):
+    """A key the schema does not have (a typo, or a key at the wrong level)."""
+
+    def __init__(self, path: str | Path, key: str, suggestion: str | None) -> None:
+        self.suggestion = suggestion
+        hint = f"did you mean `{suggestion}`?" if suggestion else "no similar key"
+        super().__init__(path, key, f"a known key ({hint})")
+        ValueError.__init__(self, f"{self.path}: {key}: unknown key; {hint}")
+
+
+def _suggest(name: str, siblings: set[str], elsewhere: Sequence[str]) -> str | None:
+    """The nearest valid key: a sibling, else a key path of the same leaf name elsewhere."""
+    near = difflib.get_close_matches(name, sorted(siblings), n=1, cutoff=0.6)
+    if near:
+        return near[0]
+    by_leaf: dict[str, str] = {}
+    for p in elsewhere:
+        by_leaf.setdefault(re.split(r"[.\]]", p)[-1], p)
+    near = difflib.get_close_matches(name, sorted(by_leaf), n=1, cutoff=0.75)
+    return by_leaf[near[0]] if near else None
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -329,23 +353,61 @@ class _Reader:
         if not isinstance(data, Mapping):
             raise ConfigError(self.path, key or "(top level)", "a mapping", type(data).__name__)
         self.data: Mapping[str, Any] = data
+        self.known: set[str] = set()
+        """every key asked for (present or defaulted) or allowed: the valid keys of this mapping."""
+        self.children: list[_Reader] = []
 
     def _k(self, name: str) -> str:
         return f"{self.key}.{name}" if self.key else name
 
+    def allow(self, *names: str) -> None:
+        """Keys valid here that this loader does not read (another module's, or ignored)."""
+        self.known.update(names)
+
+    def child(self, data: object, key: str) -> _Reader:
+        """A reader for a nested mapping (a list entry, an axis), checked with this one."""
+        reader = _Reader(self.path, data, key)
+        self.children.append(reader)
+        return reader
+
+    def check_unknown(self, elsewhere: Sequence[str] = ()) -> None:
+        """ConfigError for the first key nobody asked for, here or below, with the nearest valid key.
+
+        ``elsewhere``: every valid key path of the file, for a key written at the wrong level.
+        """
+        if not elsewhere:
+            elsewhere = sorted(self._known_paths())
+        for name in self.data:
+            if str(name) not in self.known:
+                hint = _suggest(str(name), self.known, elsewhere)
+                raise UnknownKeyError(self.path, self._k(str(name)), hint)
+        for c in self.children:
+            c.check_unknown(elsewhere)
+
+    def _known_paths(self) -> set[str]:
+        out = {self._k(n) for n in self.known}
+        for c in self.children:
+            out |= c._known_paths()
+        return out
+
     def has(self, name: str) -> bool:
+        self.known.add(name)
         return name in self.data
 
     def raw(self, name: str, default: object = ...) -> Any:
+        self.known.add(name)
         if name not in self.data:
             if default is ...:
+                typo = difflib.get_close_matches(name, [str(k) for k in self.data if k not in self.known], 1)
+                if typo:  # "Lamda_max: 4" is a misspelled key more than a missing one
+                    raise UnknownKeyError(self.path, self._k(typo[0]), name)
                 raise ConfigError(self.path, self._k(name), "this key (it is missing)")
             return default
         return self.data[name]
 
     def sub(self, name: str, default: object = ...) -> _Reader:
         value = self.raw(name, default)
-        return _Reader(self.path, value, self._k(name))
+        return self.child(value, self._k(name))
 
     def number(
         self,
@@ -462,7 +524,7 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
         raise ConfigError(r.path, key, "a non-empty list of thrusters", layout_raw)
     layout = []
     for i, item in enumerate(layout_raw):
-        t = _Reader(r.path, item, f"{key}[{i}]")
+        t = r.child(item, f"{key}[{i}]")
         direction = t.vector("direction", 3)
         norm = math.sqrt(sum(d * d for d in direction))
         if not 0.99 < norm < 1.01:
@@ -620,16 +682,18 @@ def _ardusub(r: _Reader, thrusters: ThrusterConfig) -> dict[str, ArdusubAxisPara
         if axis not in AXES:
             raise ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis)
         raw = sec.data[axis]
-        a = _Reader(r.path, {} if raw is None else raw, sec._k(str(axis)))  # "z:" alone: all defaults
-        for key in a.data:
-            if key not in names:
-                raise ConfigError(r.path, a._k(str(key)), f"one of {', '.join(names)}", key)
+        a = sec.child({} if raw is None else raw, sec._k(str(axis)))  # "z:" alone: all defaults
+        sec.allow(str(axis))
         d = ARDUSUB_DEFAULTS[axis]
         values = {n: a.number(n, getattr(d, n), lo=0) for n in names if n != "authority"}
         authority = a.number("authority", 0.0, lo=0) or vehicle_authority(thrusters, axis)
         out[axis] = ArdusubAxisParams(**values, authority=authority)
     return out
 
+
+GCS_KEYS_READ_ELSEWHERE: tuple[str, ...] = ()
+"""Keys of ``autopilot.gcs`` that another module reads from the YAML itself: list them here
+(one line) so the strict check accepts them. Keys read below with ``g.<type>(...)`` are known."""
 
 CONTROLLERS = ("rac", "raci", "npdgb", "pid", "smc", "ardusub")
 """Every control law by config name (its CTRL_TYPE code is in autopilot.gcs.params.CTRL_TYPES)."""
@@ -658,6 +722,7 @@ def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
     ed = EstimationConfig()
     fw = r.sub("firmware", {})
     g = r.sub("gcs", {})
+    g.allow(*GCS_KEYS_READ_ELSEWHERE)
     links = g.raw("links", ["udpout:127.0.0.1:14550"])
     if not isinstance(links, list) or not all(isinstance(x, str) and x for x in links):
         raise ConfigError(r.path, g._k("links"), "a list of connection strings", links)
@@ -722,25 +787,31 @@ def resolve_vehicle_path(name_or_path: str | Path) -> Path:
 
 
 def load_vehicle(path: str | Path, plant_path: str | Path | None = None) -> VehicleConfig:
-    """Load a vehicle file; ``plant_path`` takes the plant truth from another file."""
+    """Load a vehicle file; ``plant_path`` takes the plant truth from another file.
+
+    Every key of both files must be one the loader reads (:class:`UnknownKeyError` otherwise).
+    """
     path = resolve_vehicle_path(path)
     top = _Reader(path, _read_yaml(path))
     thrusters = _thrusters(top.sub("thrusters"))
-    if plant_path is None:
-        plant = _plant(top.sub("plant"), thrusters)
-    else:
+    plant = _plant(top.sub("plant"), thrusters)  # checked even when --plant replaces it
+    if plant_path is not None:
         ppath = resolve_vehicle_path(plant_path)
         ptop = _Reader(ppath, _read_yaml(ppath))
+        ptop.allow("name", "autopilot")  # a whole vehicle file may serve as a plant file
         pthr = _thrusters(ptop.sub("thrusters")) if ptop.has("thrusters") else thrusters
         if pthr.count != thrusters.count:
             raise ConfigError(
                 ppath, "thrusters.layout", f"{thrusters.count} thrusters, as in {path}", pthr.count
             )
         plant = _plant(ptop.sub("plant"), pthr)
-    return VehicleConfig(
+        ptop.check_unknown()
+    config = VehicleConfig(
         name=top.string("name"),
         path=str(path),
         thrusters=thrusters,
         plant=plant,
         autopilot=_autopilot(top.sub("autopilot"), thrusters),
     )
+    top.check_unknown()
+    return config

@@ -298,7 +298,7 @@ def test_config_keys_are_optional_and_checked(tmp_path: Path) -> None:
     assert yaw == dataclasses.replace(ARDUSUB_DEFAULTS["yaw"], authority=5.0)
     assert set(v.autopilot.ardusub) == {"z", "yaw", "roll"}
     for bad, key, expected in (
-        ({"z": {"vel_pp": 1.0}}, "autopilot.ardusub.z.vel_pp", "one of pos_p"),
+        ({"z": {"vel_pp": 1.0}}, "autopilot.ardusub.z.vel_pp", "did you mean `vel_p`"),
         ({"z": {"vel_p": -1.0}}, "autopilot.ardusub.z.vel_p", ">= 0"),
         ({"heave": {}}, "autopilot.ardusub.heave", "one of the axes"),
     ):
