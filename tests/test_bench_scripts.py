@@ -23,6 +23,7 @@ CASES = [
     ("bench_plant.py", ["--samples", "20", "--repeats", "1"], "p99"),
     ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "real-time factor"),
     ("bench_memory.py", ["--runs", "1", "--serve-s", "1"], "SITL process peak"),
+    ("bench_campaign.py", ["--n", "1", "--repeats", "1"], "runs/min median"),
 ]
 
 
