@@ -107,8 +107,9 @@ async def service_parts(
         for w in (tlog, fw_tlog):
             if w is not None:
                 w.close()
+        # the links' fault, not the vehicle file's (they come from --gcs or autopilot.gcs.links)
         expected = f"ground-station links that can be opened ({exc})"
-        raise ConfigError(config.path, "--gcs", expected, list(gcs_links)) from None
+        raise ConfigError("--gcs", " ".join(gcs_links), expected) from None
     try:
         yield ServiceParts(vehicle, ground, hub, store, tlog, fw_tlog)
     finally:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import functools
 import json
 import logging
 import math
@@ -13,6 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.argtypes import count, number, seed
+from autopilot.cli_checks import (
+    DefaultsHelpFormatter,
+    UsageError,
+    check_links,
+    check_module,
+    check_output_file,
+)
 from autopilot.config import CONTROLLERS, ConfigError, VehicleConfig, load_vehicle
 
 TABLE_III = {
@@ -51,9 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="autopilot",
         description="Autopilot for tethered ROVs flying the robust adaptive controller (RAC).",
+        formatter_class=DefaultsHelpFormatter,
     )
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(
+        dest="command",
+        required=True,
+        metavar="COMMAND",
+        parser_class=functools.partial(argparse.ArgumentParser, formatter_class=DefaultsHelpFormatter),
+    )
 
     run = sub.add_parser("run", help="the service on the vehicle's serial link (what systemd starts)")
     run.add_argument(
@@ -72,7 +86,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--exit-when-done", action="store_true", help="exit 0 when the mission is finished")
     _gcs_options(run, default_help="default: autopilot.gcs.links of the config")
 
-    sim = sub.add_parser("sim", help="fly the built-in SITL over a real pseudo-terminal")
+    sim = sub.add_parser(
+        "sim",
+        help="fly the built-in SITL over a real pseudo-terminal",
+        description="Spawn autopilot-sitl on the slave end of a pseudo-terminal pair and fly it through "
+        "the same bridge code `autopilot run` uses on a serial port: by default the paper's reference "
+        "mission in real time, with a progress line and the performance table. --serve flies nothing "
+        "and waits for a ground station. State (parameters, the accepted mission) is a fresh "
+        "temporary folder unless --state-dir is given.",
+    )
     sim.add_argument(
         "--vehicle", default="leonard", metavar="FILE", help="what the autopilot believes (default: leonard)"
     )
@@ -110,9 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     sc = sub.add_parser("scenario", help="one of the paper's scenarios in lockstep, with performance indices")
     sc.add_argument("name", help="paper-reference, S1-C1, S1-C2 or S2")
-    sc.add_argument("--controller", choices=CONTROLLERS, default="rac")
-    sc.add_argument("--vehicle", default="leonard", metavar="FILE")
-    sc.add_argument("--plant", metavar="FILE")
+    sc.add_argument("--controller", choices=CONTROLLERS, default="rac", help="the control law to fly")
+    sc.add_argument("--vehicle", default="leonard", metavar="FILE", help="what the autopilot believes")
+    sc.add_argument(
+        "--plant", metavar="FILE", help="simulated truth (default: the vehicle file's plant section)"
+    )
     sc.add_argument("--seed", type=seed, default=1, help="SITL noise seed, an integer >= 0 (default 1)")
     sc.add_argument("--json", metavar="PATH|-", help="write the result as JSON ('-' for stdout)")
     sc.add_argument(
@@ -122,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     _robustness_commands(sub)
 
     mi = sub.add_parser("mission", help="upload or download a mission over MAVLink (a small ground station)")
-    mi.add_argument("action", choices=("upload", "download"))
+    mi.add_argument("action", choices=("upload", "download"), help="send FILE, or fetch into FILE")
     mi.add_argument("file", metavar="FILE", help="QGC WPL 110 (.txt, .waypoints) or QGroundControl .plan")
     mi.add_argument(
         "--gcs", required=True, metavar="URL", help="how to reach the vehicle, e.g. udpin:0.0.0.0:14550"
@@ -280,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_mission(args)
         if args.command in ("campaign", "tune", "report"):
             return _cmd_robustness(args)
-    except ConfigError as exc:
+    except (ConfigError, UsageError) as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
         return 130
@@ -334,6 +358,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     from autopilot.sim import SimRun, SitlError, fly_sim
     from sitl.scenarios import get_scenario
 
+    if args.gcs:
+        check_links("--gcs", args.gcs)
     config = _load(args.vehicle, args.plant)
     mission = _load_mission(args.mission)
     scenario = None if mission or args.serve else get_scenario("paper-reference")
@@ -443,6 +469,10 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         scenario = get_scenario(args.name)
     except ValueError as exc:
         return _fail(str(exc))
+    check_output_file("--json", args.json)
+    check_output_file("--plot", args.plot)
+    if args.plot:
+        check_module("--plot", "matplotlib", "plot")
     config = _load(args.vehicle, args.plant)
     run = SimRun(
         vehicle_path=config.path,
@@ -510,9 +540,8 @@ def _plot(path: str, trace: Any, title: str) -> None:
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-    except ImportError:
-        print("autopilot: --plot needs matplotlib: pip install 'rac-autopilot[plot]'", file=sys.stderr)
-        return
+    except ImportError as exc:  # checked before the run (check_module); a broken install is not a no-op
+        raise UsageError(f"--plot needs matplotlib ({exc}): pip install 'rac-autopilot[plot]'") from None
     t0 = trace.t_s[0] if trace.t_s else 0.0
     t = [x - t0 for x in trace.t_s]
     fig, ax = plt.subplots(3, 2, sharex=True, figsize=(11, 7))
@@ -541,11 +570,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from autopilot.service import FlightOptions
     from firmware_bridge.transport import open_stream
 
+    if args.link:
+        check_links("--link", [args.link])
+    if args.gcs:
+        check_links("--gcs", args.gcs)
     config = load_vehicle(args.config)
     mission = _load_mission(args.mission)
     link_url = args.link or config.autopilot.firmware_link
     state_dir = state_dir_for(config, args.state_dir)
     links = args.gcs or list(config.autopilot.gcs_links)
+    check_links("--gcs" if args.gcs else f"{config.path}: autopilot.gcs.links", links)
 
     async def go() -> int:
         stop = asyncio.Event()

@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--plant", metavar="FILE", help="take the plant truth from this file instead")
     p.add_argument(
-        "--seed", type=seed, default=0, help="seed of the sensor noise, an integer >= 0 (default: 0)"
+        "--seed", type=seed, default=1, help="seed of the sensor noise, an integer >= 0 (default: 1)"
     )
     p.add_argument(
         "--pace",

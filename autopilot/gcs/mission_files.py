@@ -26,6 +26,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.mission import (
@@ -58,9 +59,24 @@ def _is_home(item: MissionItem) -> bool:
     )
 
 
+_FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _shortest(value: float) -> float:
+    """A float32 value (as every MAVLink float is) as the double of its shortest decimal.
+
+    ``0.05`` crosses MAVLink as 0.05000000074505806; written back it should read ``0.05``, which
+    parses to the same float32. A double that no float32 equals is kept as it is.
+    """
+    v = float(value)
+    if math.isfinite(v) and abs(v) <= _FLOAT32_MAX and float(np.float32(v)) == v:
+        return float(str(np.float32(v)))  # numpy prints a float32's shortest round-trip decimal
+    return v
+
+
 def _fmt_float(value: float) -> str:
     # repr is the shortest text that parses back to the same double ('nan' included).
-    return repr(float(value))
+    return repr(_shortest(value))
 
 
 def _fmt_xy(frame: int, value: int) -> str:
@@ -194,7 +210,7 @@ def _parse_wpl_line(line: str, where: str, expected_seq: int) -> MissionItem:
 def _json_number(value: float) -> float | None:
     if math.isinf(value):
         raise ValueError(f"{value} cannot be written to a .plan file")
-    return None if math.isnan(value) else float(value)
+    return None if math.isnan(value) else _shortest(value)
 
 
 def format_plan(items: Sequence[MissionItem]) -> str:
