@@ -386,11 +386,20 @@ def _f(v: str | None) -> float:
         return math.nan
 
 
-def holdable(row: Mapping[str, str]) -> bool:
+HOLD_MARGIN = 0.85
+"""A plant 'holds' a scenario when its static depth load is at most this share of its authority."""
+
+
+def plant_holds(plant: PlantConfig, scenario: str) -> bool:
     """The plant's thrusters can hold its static depth load (|B − W| after the scenario's
-    buoyancy step) with a margin of 10 % of their authority; otherwise no law can."""
+    buoyancy step) with a margin of 15 % of their authority; otherwise no law can."""
+    return static_depth_force_n(plant, scenario) <= HOLD_MARGIN * axis_authority(plant.thrusters, 2)
+
+
+def holdable(row: Mapping[str, str]) -> bool:
+    """:func:`plant_holds` from a result row's ``static_z_n`` and ``authority_z_n``."""
     static, authority = _f(row.get("static_z_n")), _f(row.get("authority_z_n"))
-    return not (math.isfinite(static) and math.isfinite(authority)) or static <= 0.9 * authority
+    return not (math.isfinite(static) and math.isfinite(authority)) or static <= HOLD_MARGIN * authority
 
 
 def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:

@@ -4,8 +4,10 @@
 
 What is optimised, for each controlled axis of the paper (depth z and yaw):
 
-- the objective is the **p90 of RMSE over a training family** (over the plants whose thrusters
-  can hold the scenario's static depth load at all, ``autopilot.campaign.holdable``) (the standard family of
+- the objective is the **p90 of RMSE over a training family**: for each scenario, the first
+  ``--plants`` members of the family (seed 1) whose thrusters can hold that scenario's static
+  depth load at all (``autopilot.campaign.plant_holds``; an unholdable plant says nothing about
+  the law) (the standard family of
   ``configs/families/``, seed 1 — never the test family's seed), summed over the scenarios that
   exercise the axis (z: paper-reference, S1-C1, S2; yaw: paper-reference, S1-C2, S2), in m or
   rad: the same objective for every law, whatever gains it starts from;
@@ -49,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from autopilot.allocation import axis_authority
-from autopilot.campaign import NOMINAL, Task, holdable, local_pool, run_tasks, with_gains
+from autopilot.campaign import NOMINAL, Task, local_pool, plant_holds, run_tasks, with_gains
 from autopilot.config import AXES, VehicleConfig
 from sitl.family import FamilySpec, sample_family
 
@@ -62,6 +64,8 @@ BUDGET_FRACTION = 0.4
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
 TRAIN_SEED = 1
+POOL_FACTOR = 6
+"""Training plants drawn per plant searched: S2 on the standard family is holdable on a third."""
 """The training family's seed; the test family of the report uses another (2)."""
 
 # Search space per law: name → (low, high, log, unit). Unit "A" multiplies by the axis'
@@ -256,16 +260,26 @@ def _search(
     except ImportError:
         raise RuntimeError("autopilot tune needs Optuna: pip install 'rac-autopilot[campaign]'") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    members = sample_family(family, config.plant, max(plants + check, 1), TRAIN_SEED)
-    train, held = members[:plants], members[plants : plants + check]
     scenarios = sorted({s for a in axes for s in AXIS_SCENARIOS[a]})
+    pool_members = sample_family(family, config.plant, POOL_FACTOR * max(plants + check, 1), TRAIN_SEED)
+    # per scenario, the first training plants that can hold it at all (search, then check)
+    train: dict[str, list[Any]] = {}
+    held: dict[str, list[Any]] = {}
+    for sc in scenarios:
+        ok = [m for m in pool_members if plant_holds(m.plant, sc)]
+        train[sc], held[sc] = ok[:plants], ok[plants : plants + check]
 
-    def tasks_for(cfg: VehicleConfig, which: Sequence[Any], nominal: bool) -> list[Task]:
-        pl = ([(NOMINAL, {})] if nominal else []) + [(m.index, m.values) for m in which]
-        return [Task(cfg, i, v, sc, controller, s) for sc in scenarios for s in seeds for i, v in pl]
+    def tasks_for(cfg: VehicleConfig, which: Mapping[str, Sequence[Any]] | None, nominal: bool) -> list[Task]:
+        out = []
+        for sc in scenarios:
+            pl = ([(NOMINAL, {})] if nominal else []) + [
+                (m.index, m.values) for m in (which or {}).get(sc, [])
+            ]
+            out += [Task(cfg, i, v, sc, controller, s) for s in seeds for i, v in pl]
+        return out
 
     # the nominal plant under the vehicle file's gains: recorded as the starting point
-    base_rows = list(run_tasks(tasks_for(config, [], True), scheduler=scheduler, pool=pool))
+    base_rows = list(run_tasks(tasks_for(config, None, True), scheduler=scheduler, pool=pool))
     nominal = {
         a: {r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in AXIS_SCENARIOS[a]}
         for a in axes
@@ -290,9 +304,7 @@ def _search(
         score, energy, caps, p90s = 0.0, [], [], {}
         for sc in AXIS_SCENARIOS[st.axis]:
             mine = [r for r in rows if r["scenario"] == sc]
-            # a plant that cannot hold its static depth load tells nothing about the law
-            held = [r for r in mine if holdable(r)] or mine
-            p90 = float(np.percentile([float(r[f"{st.axis}_rmse"]) for r in held], 90))
+            p90 = float(np.percentile([float(r[f"{st.axis}_rmse"]) for r in mine], 90))
             p90s[sc] = p90
             score += p90
             energy += [float(r[f"{st.axis}_energy"]) for r in mine]
@@ -377,7 +389,8 @@ def _search(
         rows = list(run_tasks(tasks_for(cfg, held, False), scheduler=scheduler, pool=pool, progress=progress))
         for a, st in studies.items():
             score, energy, _, p90s = objective_rows(rows, st)
-            axes_record[a]["check"] = {"plants": len(held), "score": score, "energy": energy, "p90": p90s}
+            n_check = min(len(held[sc]) for sc in AXIS_SCENARIOS[a])
+            axes_record[a]["check"] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
     return {
         "vehicle": config.name,
         "controller": controller,
@@ -385,8 +398,8 @@ def _search(
         "family": family.name,
         "family_digest": family.digest(),
         "train_seed": TRAIN_SEED,
-        "train_plants": [m.index for m in train],
-        "check_plants": [m.index for m in held],
+        "train_plants": {sc: [m.index for m in ms] for sc, ms in train.items()},
+        "check_plants": {sc: [m.index for m in ms] for sc, ms in held.items()},
         "sim_seeds": list(seeds),
         "scenarios": {a: list(AXIS_SCENARIOS[a]) for a in axes},
         "budget_fraction": BUDGET_FRACTION,
@@ -451,27 +464,52 @@ def write_record(record: Mapping[str, Any], out_dir: Path, config: VehicleConfig
     return rec_path, block_path
 
 
+def _n_train(rec: Mapping[str, Any]) -> int:
+    tp = rec["train_plants"]
+    return min(len(v) for v in tp.values()) if isinstance(tp, Mapping) else len(tp)
+
+
 def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
     """docs/tuning.md, generated from the tuning records."""
     out = [
         "# Tuning: every gain flown, and how it was found",
         "",
-        "Generated by `autopilot tune --doc docs/tuning.md` from the records in `configs/tuning/`;",
-        "do not edit by hand. The method is `autopilot/tune.py`'s docstring: the p90 of RMSE over a",
-        f"training family (seed {TRAIN_SEED}), summed over the scenarios",
-        "of the axis, minimised by Optuna's TPE under one absolute energy cap per axis and vehicle",
-        f"(mean |τ| ≤ {BUDGET_FRACTION:.0%} of the axis' authority) that every law shares. The reported",
-        "figures (docs/results.md, `autopilot report`) are on a separate test family (seed 2).",
+        "Generated by `autopilot tune --doc docs/tuning.md` from the records in `configs/tuning/`",
+        "(`tune-<vehicle>-<controller>.json`); do not edit by hand. The method is `autopilot/tune.py`:",
+        f"the p90 of RMSE over a training family (`configs/families/standard.yaml`, seed {TRAIN_SEED}),",
+        "over the plants that can hold the scenario's static depth load, summed over the scenarios of",
+        "the axis (z: paper-reference, S1-C1, S2; yaw: paper-reference, S1-C2, S2), minimised by",
+        "Optuna's TPE for every law with the same number of trials, under one energy budget per run",
+        f"that every law shares: ∫|τ|dt ≤ T × (the plant's static depth load + {BUDGET_FRACTION:.0%} of the",
+        "axis' authority). Ranges are relative to the authority; a winner within 3 % of a bound (log",
+        "space) widens it ×3 and the search goes on. The figures we report (docs/results.md,",
+        "`autopilot report`) are on a separate test family (seed 2), never on these plants.",
         "",
-        "Table II of the paper is the starting point the RAC's ranges were built around; taken",
-        "literally in SI units it gives about 0.22 m depth RMSE (shared/docs/rac-law.md).",
+        "## Table II as published, and what it gives here",
+        "",
+        "| axis  | Λ(0)  | Γ      | σ0     | μ     | γ     | λ     | β     | δ     |",
+        "|-------|-------|--------|--------|-------|-------|-------|-------|-------|",
+        "| depth | 1.000 | 20.000 | 3.000  | 0.010 | 0.150 | 3.000 | 0.300 | 0.015 |",
+        "| yaw   | 1.000 | 20.000 | 10.000 | 0.010 | 0.150 | 8.000 | 0.100 | 0.015 |",
+        "",
+        "Flown literally in SI units (τ in N and N·m, Λ* = 300 N and 20 N·m) on nominal Leonard, the",
+        "reference mission gives 0.220 m depth RMSE and 0.104 rad yaw RMSE, as rac-law.md predicted:",
+        "Γ = 20 lets Λ climb by ~1 N/s, far too slowly for 9 N of floatability, and β = 0.1 gives the",
+        "yaw surface a 10 s time constant. The paper's Section V-C steps (μ above the σ noise, Γ raised",
+        "while watching the error, β for the convergence rate) are what the search below automates;",
+        "Λ(0) is tied to λ (every flight starts at the floor) and γ = 0.15 is kept.",
+        "",
+        "Not searched here: the estimator (`estimation.depth_accel_hz` 0.6 Hz, chosen earlier for the",
+        "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), the roll and pitch gains (passively stable axes, no",
+        "paper scenario), and x and y (held only with a position source).",
         "",
     ]
     for rec in sorted(records, key=lambda r: (r["vehicle"], r["controller"])):
         out += [
             f"## {rec['vehicle']}: {rec['controller']}",
             "",
-            f"{rec['sampler']}; {len(rec['train_plants'])} training plants of family "
+            f"{rec['sampler']}; per scenario the first {_n_train(rec)} training plants that hold it,"
+            " of family "
             f"`{rec['family']}` ({rec['family_digest']}), SITL seeds {rec['sim_seeds']}, {rec['date']}.",
             "",
             "| axis | gain | value | searched over | edge |",

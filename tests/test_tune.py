@@ -9,9 +9,11 @@ from pathlib import Path
 import pytest
 
 from autopilot.allocation import axis_authority
+from autopilot.campaign import plant_holds
 from autopilot.config import CONFIG_DIR, load_vehicle
 from autopilot.tune import (
     BUDGET_FRACTION,
+    TRAIN_SEED,
     Bounds,
     apply_to_vehicle_file,
     gains_block,
@@ -21,7 +23,7 @@ from autopilot.tune import (
     tune,
     tuning_doc,
 )
-from sitl.family import load_spec
+from sitl.family import load_spec, sample_family
 
 LEONARD = load_vehicle("leonard")
 
@@ -58,7 +60,13 @@ def test_a_winner_near_a_bound_is_on_an_edge_in_log_space(value: float, expected
 def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(tmp_path: Path) -> None:
     family = load_spec(CONFIG_DIR / "families" / "standard.yaml")
     record = tune(LEONARD, "smc", family, trials=3, plants=1, check=1, workers=1, progress=False)
-    assert record["controller"] == "smc" and record["train_plants"] == [0] and record["check_plants"] == [1]
+    assert record["controller"] == "smc"
+    assert all(len(v) == 1 for v in record["train_plants"].values())
+    members = sample_family(family, LEONARD.plant, 12, TRAIN_SEED)
+    for sc, train in record["train_plants"].items():
+        check = record["check_plants"][sc]
+        # the first plants of the training family that can hold the scenario's depth load at all
+        assert train + check == [m.index for m in members if plant_holds(m.plant, sc)][:2]
     for axis in ("z", "yaw"):
         gains = record["gains"][axis]
         bounds = record["axes"][axis]["bounds"]
