@@ -466,6 +466,24 @@ def format_summary(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def summary_markdown(summary: Sequence[Mapping[str, Any]]) -> str:
+    """The summary as a Markdown table (docs/results.md takes it as it is)."""
+    lines = [
+        "| scenario | axis | controller | nominal | p50 | p90 | max | p90 ÷ nominal | Λ at Λ* | holdable"
+        " | p90 holdable |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in sorted(summary, key=lambda r: (r["scenario"], r["axis"] != "z", r["controller"])):
+        lam = s["lambda_at_max"]
+        lam_s = "" if math.isnan(lam) else f"{lam:.0%}"
+        lines.append(
+            f"| {s['scenario']} | {s['axis']} | {s['controller']} | {s['nominal']:.4f} | {s['p50']:.4f}"
+            f" | {s['p90']:.4f} | {s['max']:.4f} | {s['p90_ratio']:.2f} | {lam_s}"
+            f" | {s['n_holdable']}/{s['n']} | {s['p90_holdable']:.4f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def with_gains(
     config: VehicleConfig, controller: str, gains: Mapping[str, Mapping[str, float]]
 ) -> VehicleConfig:
@@ -528,6 +546,7 @@ def cli(args: Any) -> int:
         return 2
     summary = summarise(rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
     print(format_summary(summary))
     print(f"runs: {out / 'runs.csv'}  summary: {out / 'summary.json'}", file=sys.stderr)
     return 0
