@@ -96,6 +96,11 @@ class FirmwarePump:
         finally:
             await self._go_neutral()
 
+    def peer_changed(self) -> None:
+        """The link was reopened (maybe to a rebooted firmware): the next command goes with a
+        heartbeat saying whether to apply it, rather than up to a second later."""
+        self._sent_armed = None
+
     async def _stop_on(self, stop: asyncio.Event) -> None:
         await stop.wait()
         self.done.set()

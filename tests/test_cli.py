@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -58,9 +59,14 @@ def test_bad_mission_file(tmp_path: Path) -> None:
     assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_run_with_unopenable_link() -> None:
-    proc = run_cli("run", "--config", "configs/leonard.yaml", "--link", "serial:/dev/does-not-exist:115200")
-    assert proc.returncode == 2 and "/dev/does-not-exist" in proc.stderr
+def test_run_waits_for_a_missing_device(tmp_path: Path) -> None:
+    """A device that is not there (yet: a USB adapter enumerating late) is waited for, not fatal."""
+    from tests.helpers import Proc
+
+    args = ["run", "--config", "configs/leonard.yaml", "--link", "serial:/dev/does-not-exist:115200"]
+    proc = Proc([sys.executable, "-m", "autopilot.cli", *args, "--state-dir", str(tmp_path), "--no-tlog"])
+    proc.wait_for("firmware link serial:/dev/does-not-exist:115200 not available", 30.0)
+    assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
 
 
 def test_sim_flies_a_mission_file_in_lockstep() -> None:
