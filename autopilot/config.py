@@ -691,7 +691,7 @@ def _ardusub(r: _Reader, thrusters: ThrusterConfig) -> dict[str, ArdusubAxisPara
     return out
 
 
-GCS_KEYS_READ_ELSEWHERE: tuple[str, ...] = ()
+GCS_KEYS_READ_ELSEWHERE: tuple[str, ...] = ("signing", "allowed_sysids")  # autopilot.gcs.security
 """Keys of ``autopilot.gcs`` that another module reads from the YAML itself: list them here
 (one line) so the strict check accepts them. Keys read below with ``g.<type>(...)`` are known."""
 

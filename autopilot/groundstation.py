@@ -34,12 +34,14 @@ from autopilot.gcs.commands import (
     vehicle_capabilities,
 )
 from autopilot.gcs.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor, FailsafeParams
+from autopilot.gcs.identity import GcsGate
 from autopilot.gcs.mission import VehicleLimits, save_mission
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer, SetCurrent
 from autopilot.gcs.modes import MavResult, Mode, VehicleFacts, forced_mode
 from autopilot.gcs.param_protocol import ParamServer
 from autopilot.gcs.params import ParamStore, param_group
 from autopilot.gcs.pilot import PilotParams, pilot_input_timed_out
+from autopilot.gcs.statefiles import StateReport
 from autopilot.gcs.telemetry import TelemetryScheduler, TelemetrySnapshot
 from autopilot.guidance import Setpoint
 from autopilot.mission_runner import CurrentChanged, ItemReached, MissionFinished
@@ -101,6 +103,8 @@ class GroundStation:
         *,
         mission_path: Path | None,
         wall_time_us: Callable[[], int] = lambda: time.time_ns() // 1000,
+        gate: GcsGate | None = None,
+        state_report: StateReport | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.store = store
@@ -112,8 +116,15 @@ class GroundStation:
         )
         sid, cid = self.system_id, COMPONENT_ID
         self.missions = MissionServer(
-            system_id=sid, component_id=cid, limits=self.limits, items=vehicle.mission
+            system_id=sid, component_id=cid, limits=self.limits, items=vehicle.mission, persist=self._persist
         )
+        self.gate = gate if gate is not None else GcsGate(system_id=sid, component_id=cid)
+        """who may change the vehicle, and the per-peer rate limits (docs/security.md)."""
+        self.state_report = state_report if state_report is not None else StateReport()
+        """state files refused at start: told to the first GCS, and in SYS_STATUS health."""
+        self._state_told = False
+        self.signing_drops: Callable[[], int] = lambda: 0
+        """frames the hub's signing policy dropped (set by the composition root)."""
         self.params = ParamServer(store, system_id=sid, component_id=cid)
         self.commands = CommandHandler(
             system_id=sid,
@@ -159,9 +170,20 @@ class GroundStation:
         self._now_s = now_s
         kind = msg.get_type()
         out: list[Send] = []
+        authenticated = bool(getattr(msg, "_signed", False))
+        admitted, refusal = self.gate.admit(msg, peer, authenticated, now_s)
+        if not admitted:
+            return refusal
         if kind == "HEARTBEAT":
-            if msg.type == mav.MAV_TYPE_GCS:
+            out += self.gate.greet(msg, peer)
+            if self.gate.keeps_gcs_alive(msg, peer, authenticated):
                 self.gcs_last_s = now_s
+                if not self._state_told and self.state_report:
+                    self._state_told = True  # the first ground station hears what was refused
+                    out += [
+                        Send(statustext(p.statustext(), mav.MAV_SEVERITY_ERROR))
+                        for p in self.state_report.problems
+                    ]
             return out
         if kind == "MANUAL_CONTROL":
             if msg.target in (0, self.system_id):
@@ -294,11 +316,9 @@ class GroundStation:
     def _mission_events(self) -> None:
         for ev in self.missions.take_events():
             if isinstance(ev, MissionAccepted):
-                self._persist(ev.items)
                 self.vehicle.set_mission(ev.items)
                 self._say(f"Mission of {len(ev.items)} items accepted", mav.MAV_SEVERITY_INFO)
             elif isinstance(ev, MissionCleared):
-                self._persist(())
                 self.vehicle.set_mission(())
                 if self.vehicle.mode == Mode.AUTO:
                     self._set_mode_forced(Mode.DEPTH_HOLD, "Mission cleared: depth hold")
@@ -308,13 +328,17 @@ class GroundStation:
                     Send(self.telemetry.build(mav.MAVLINK_MSG_ID_MISSION_CURRENT, self.snapshot()))
                 )
 
-    def _persist(self, items: tuple) -> None:
+    def _persist(self, items: tuple) -> str | None:
+        """Save the mission before it is accepted: None, or why it could not be saved (the
+        upload is then ACKed MAV_MISSION_ERROR and the last saved mission stays)."""
         if self.mission_path is None:
-            return
+            return None
         try:
             save_mission(self.mission_path, items)
-        except OSError as exc:
-            self._say(f"Mission not saved: {exc.strerror}"[:50], mav.MAV_SEVERITY_WARNING)
+        except (OSError, ValueError) as exc:
+            log.warning("mission not saved to %s: %s", self.mission_path, exc)
+            return f"not saved ({getattr(exc, 'strerror', None) or exc})"
+        return None
 
     # -- guided -----------------------------------------------------------------------------------
 
@@ -566,6 +590,9 @@ class GroundStation:
             health &= ~mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if not self._fresh(self.firmware.imu_s):
             health &= ~(mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL)
+        present = _SENSORS | mav.MAV_SYS_STATUS_LOGGING  # persistent state (docs/bad-inputs.md)
+        if not self.state_report:
+            health |= mav.MAV_SYS_STATUS_LOGGING
         leak = bool(st is not None and st.leak)
         tel = v.core.controller.telemetry() if v.core.controller_name == "rac" else {}
         held = v.core.held_axes
@@ -597,8 +624,8 @@ class GroundStation:
             battery_v=st.voltage_v if st is not None else None,
             battery_a=st.current_a if st is not None else None,
             battery_remaining_pct=None,
-            sensors_present=_SENSORS,
-            sensors_enabled=_SENSORS,
+            sensors_present=present,
+            sensors_enabled=present,
             sensors_health=health,
             sensors_present_ext=mav.MAV_SYS_STATUS_SENSOR_LEAK,
             sensors_enabled_ext=mav.MAV_SYS_STATUS_SENSOR_LEAK,
@@ -611,6 +638,12 @@ class GroundStation:
             heading_deg=math.degrees(eta[5]) % 360.0,
             depth_m=eta[2],
             firmware_link_drop_rate=self._drop_rate_cpct(),
+            errors_count=(
+                self.signing_drops(),
+                sum(self.gate.refused.values()),
+                sum(self.gate.rate_limited.values()),
+                0,
+            ),
         )
 
     def _drop_rate_cpct(self) -> int:

@@ -15,6 +15,13 @@ sequence counter, ``srcSystem``/``srcComponent`` of the vehicle) and one parser 
 per UDP source address and per TCP connection — so interleaved datagrams of two ground stations
 never corrupt each other's parse state. Bad frames are dropped and counted (``robust_parsing``).
 
+With a :class:`~autopilot.gcs.signing.SigningPolicy` holding a key, every decoded frame is
+judged by it before anything else sees it (dropped frames are counted per link by reason), the
+encoder signs everything sent, and an authenticated SETUP_SIGNING rotates the key. Peer tables
+and the receive queue are fair (docs/security.md): channels that sent a verified signed frame,
+or a frame from an allow-listed system id, and ``udpout`` targets are never evicted by unknown
+senders, who share a bounded table (``_UDP_MAX_ADDRESSES``) and a bounded queue.
+
 Sending never blocks the control loop: UDP ``sendto`` and TCP ``write`` are non-blocking, and a
 channel whose kernel and asyncio buffers hold more than ``max_buffer_bytes`` (a slow TCP client,
 a stalled radio) drops the frame and counts it in ``tx_dropped``.
@@ -26,13 +33,15 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Iterable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, cast
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.gcs.base import MAVLinkMessage, Peer, Send
+from autopilot.gcs.base import MAVLinkMessage, Peer, Send, statustext
+from autopilot.gcs.signing import DropReason, SigningPolicy
 from autopilot.gcs.tlog import TlogWriter
 from firmware_bridge.connection import ConnectionSpec, parse_connection
 from firmware_bridge.transport import ByteStream, open_stream
@@ -43,8 +52,12 @@ log = logging.getLogger(__name__)
 
 DEFAULT_MAX_BUFFER_BYTES = 64 * 1024
 _RX_QUEUE = 4096  # decoded messages held for a slow consumer before the oldest is dropped
+_RX_QUEUE_UNTRUSTED = 512  # the share of messages from senders not (yet) trusted
 _UDP_PEER_TIMEOUT_S = 60.0  # a udpin source silent this long gets no more broadcasts
 _UDP_MAX_ADDRESSES = 16
+"""source addresses of untrusted senders kept at once (the least recently heard goes first)."""
+_UDP_MAX_TRUSTED = 32
+"""trusted source addresses kept at once; only another trusted one displaces them."""
 _RECONNECT_MIN_S = 0.2
 _RECONNECT_MAX_S = 5.0
 
@@ -63,6 +76,10 @@ class LinkStats:
     """frames not sent because the channel's buffer was full or the channel was down."""
     ignored_own: int = 0
     """frames with our own system and component id (a routing loop echoing us back)."""
+    signing_drops: dict[str, int] = field(default_factory=lambda: {r.value: 0 for r in DropReason})
+    """frames refused by the signing policy, by reason (unsigned, bad_signature, replayed, mavlink1)."""
+    evicted: int = 0
+    """untrusted source addresses dropped to make room for a new one."""
 
 
 @dataclass
@@ -89,6 +106,8 @@ class _Channel:
         self.link = link
         self.parser = _new_parser(link.hub)
         self.last_heard_s = time.monotonic()
+        self.trusted = False
+        """sent a verified signed frame, or one from an allow-listed system id, or is a udpout target."""
 
     @property
     def alive(self) -> bool:
@@ -197,9 +216,12 @@ class _ByteStreamChannel(_Channel):
 
 
 class _Link:
-    def __init__(self, hub: GcsHub, spec: ConnectionSpec) -> None:
+    def __init__(self, hub: GcsHub, spec: ConnectionSpec, url: str = "") -> None:
         self.hub = hub
         self.spec = spec
+        self.url = url or str(spec)
+        """the connection string as configured (what ``allow_unsigned_readonly`` names)."""
+        self.allow_unsigned_read_only = False
         self.description = str(spec)
         self.stats = LinkStats()
         self.local_address: tuple[str, int] | None = None
@@ -233,8 +255,8 @@ class _UdpProtocol(asyncio.DatagramProtocol):
 
 
 class _UdpLink(_Link):
-    def __init__(self, hub: GcsHub, spec: ConnectionSpec) -> None:
-        super().__init__(hub, spec)
+    def __init__(self, hub: GcsHub, spec: ConnectionSpec, url: str = "") -> None:
+        super().__init__(hub, spec, url)
         self.connected = spec.kind == "udpout"
         self.transport: asyncio.DatagramTransport | None = None
         self._by_addr: dict[Any, _UdpChannel] = {}
@@ -247,7 +269,8 @@ class _UdpLink(_Link):
             self.transport, _ = await loop.create_datagram_endpoint(
                 lambda: _UdpProtocol(self), remote_addr=address
             )
-            self._by_addr[address] = _UdpChannel(self, address)  # sent to before anyone answers
+            target = self._by_addr[address] = _UdpChannel(self, address)  # sent to before anyone answers
+            target.trusted = True  # a configured target: never evicted
         else:
             self.transport, _ = await loop.create_datagram_endpoint(
                 lambda: _UdpProtocol(self), local_addr=address
@@ -272,12 +295,21 @@ class _UdpLink(_Link):
         self.hub._on_bytes(channel, data)
 
     def _add_address(self, addr: Any) -> _UdpChannel:
-        if len(self._by_addr) >= _UDP_MAX_ADDRESSES:
-            oldest = min(self._by_addr.values(), key=lambda c: c.last_heard_s)
-            self._drop_address(oldest)
+        # a new address is untrusted: it can only displace another untrusted one
+        untrusted = [c for c in self._by_addr.values() if not c.trusted]
+        if len(untrusted) >= _UDP_MAX_ADDRESSES:
+            self._drop_address(min(untrusted, key=lambda c: c.last_heard_s))
+            self.stats.evicted += 1
         channel = _UdpChannel(self, addr)
         self._by_addr[addr] = channel
         return channel
+
+    def promote(self, channel: _Channel) -> None:
+        """``channel`` became trusted; beyond ``_UDP_MAX_TRUSTED`` the oldest trusted goes."""
+        channel.trusted = True
+        trusted = [c for c in self._by_addr.values() if c.trusted and c is not channel]
+        if len(trusted) >= _UDP_MAX_TRUSTED:
+            self._drop_address(min(trusted, key=lambda c: c.last_heard_s))
 
     def _drop_address(self, channel: _UdpChannel) -> None:
         self._by_addr.pop(channel.addr, None)
@@ -299,8 +331,8 @@ class _UdpLink(_Link):
 
 
 class _TcpServerLink(_Link):
-    def __init__(self, hub: GcsHub, spec: ConnectionSpec) -> None:
-        super().__init__(hub, spec)
+    def __init__(self, hub: GcsHub, spec: ConnectionSpec, url: str = "") -> None:
+        super().__init__(hub, spec, url)
         self._server: asyncio.Server | None = None
         self._clients: set[_StreamChannel] = set()
 
@@ -333,8 +365,8 @@ class _TcpServerLink(_Link):
 
 
 class _TcpClientLink(_Link):
-    def __init__(self, hub: GcsHub, spec: ConnectionSpec) -> None:
-        super().__init__(hub, spec)
+    def __init__(self, hub: GcsHub, spec: ConnectionSpec, url: str = "") -> None:
+        super().__init__(hub, spec, url)
         self._channel: _StreamChannel | None = None
         self._lost = asyncio.Event()
         self._closed = False
@@ -378,8 +410,8 @@ class _TcpClientLink(_Link):
 
 
 class _SerialLink(_Link):
-    def __init__(self, hub: GcsHub, spec: ConnectionSpec) -> None:
-        super().__init__(hub, spec)
+    def __init__(self, hub: GcsHub, spec: ConnectionSpec, url: str = "") -> None:
+        super().__init__(hub, spec, url)
         self.stream: ByteStream | None = None
         self._channel = _ByteStreamChannel(self)
         self._queue: asyncio.Queue[bytes] = asyncio.Queue()
@@ -468,8 +500,18 @@ class GcsHub:
         component_id: int = 1,
         tlog: TlogWriter | None = None,
         max_buffer_bytes: int = DEFAULT_MAX_BUFFER_BYTES,
+        signing: SigningPolicy | None = None,
+        unsigned_read_only: Sequence[str] = (),
+        trusted_sysids: frozenset[int] | None = None,
+        on_key_rotated: Callable[[SigningPolicy], None] | None = None,
     ) -> None:
-        """``ValueError`` for a bad connection string (nothing is opened until :meth:`start`)."""
+        """``ValueError`` for a bad connection string (nothing is opened until :meth:`start`).
+
+        ``signing``: the policy every frame goes through (None or no key: signing off).
+        ``unsigned_read_only``: connection strings (as in ``urls``) whose unsigned peers may
+        still read (``autopilot.gcs.signing.READ_ONLY``). ``trusted_sysids``: the allow-list;
+        their channels are protected from eviction. ``on_key_rotated``: persist a new key.
+        """
         if isinstance(urls, str):
             urls = [urls]
         if not 1 <= system_id <= 255 or not 0 <= component_id <= 255:
@@ -478,17 +520,29 @@ class GcsHub:
         self.component_id = component_id
         self.max_buffer_bytes = max_buffer_bytes
         self.tlog = tlog
+        self.signing = signing if signing is not None and signing.enabled else None
+        self.trusted_sysids = trusted_sysids
+        self.on_key_rotated = on_key_rotated
         self.links: list[_Link] = []
         for url in urls:
             spec = parse_connection(url)
-            self.links.append(_LINK_KINDS[spec.kind](self, spec))
+            self.links.append(_LINK_KINDS[spec.kind](self, spec, url))
+        unknown = set(unsigned_read_only) - {link.url for link in self.links}
+        if unknown:
+            raise ValueError(f"allow_unsigned_readonly names links that are not open: {sorted(unknown)}")
+        for link in self.links:
+            link.allow_unsigned_read_only = link.url in set(unsigned_read_only)
         self.peers: dict[Peer, PeerInfo] = {}
         self.rx_dropped = 0
         """decoded messages dropped because :meth:`recv` fell behind."""
         self.pack_errors = 0
         """messages that could not be packed (a field out of range): logged and skipped."""
         self._encoder = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-        self._queue: asyncio.Queue[tuple[MAVLinkMessage, Peer]] = asyncio.Queue(maxsize=_RX_QUEUE)
+        if self.signing is not None:
+            self._encoder.signing = self.signing.signing  # one state: sign with the latest timestamp
+        self._rx: deque[tuple[MAVLinkMessage, Peer]] = deque()
+        self._rx_untrusted: deque[tuple[MAVLinkMessage, Peer]] = deque()
+        self._rx_ready = asyncio.Event()
         self._tasks: set[asyncio.Task[None]] = set()
         self._started = False
 
@@ -533,15 +587,26 @@ class GcsHub:
     # ----------------------------------------------------------------- receive
 
     async def recv(self) -> tuple[MAVLinkMessage, Peer]:
-        """The next decoded message from any ground station, with its (system, component) id."""
-        return await self._queue.get()
+        """The next decoded message from any ground station, with its (system, component) id:
+        trusted channels' first, so a flood of strangers delays nobody else."""
+        while True:
+            item = self.recv_nowait()
+            if item is not None:
+                return item
+            self._rx_ready.clear()
+            await self._rx_ready.wait()
 
     def recv_nowait(self) -> tuple[MAVLinkMessage, Peer] | None:
         """The next decoded message if one is waiting, else None (for a control step that polls)."""
-        try:
-            return self._queue.get_nowait()
-        except asyncio.QueueEmpty:
-            return None
+        if self._rx:
+            return self._rx.popleft()
+        if self._rx_untrusted:
+            return self._rx_untrusted.popleft()
+        return None
+
+    def signing_drops(self) -> int:
+        """Frames refused by the signing policy on every link."""
+        return sum(sum(link.stats.signing_drops.values()) for link in self.links)
 
     def _on_bytes(self, channel: _Channel, data: bytes) -> None:
         stats = channel.link.stats
@@ -562,14 +627,65 @@ class GcsHub:
             if src == (self.system_id, self.component_id):
                 stats.ignored_own += 1
                 continue
+            authenticated = False
+            if self.signing is not None:
+                verdict = self.signing.check(
+                    msg, allow_unsigned_read_only=channel.link.allow_unsigned_read_only
+                )
+                if not verdict.accept:
+                    assert verdict.reason is not None
+                    stats.signing_drops[verdict.reason.value] += 1
+                    continue
+                authenticated = verdict.authenticated
+            msg._signed = authenticated  # pymavlink's own flag: "its signature verified"
             stats.rx_frames += 1
-            if self.tlog is not None:
+            kind = msg.get_type()
+            if self.tlog is not None and kind != "SETUP_SIGNING":  # a key never goes into a log
                 self.tlog.record(msg.get_msgbuf())
+            if not channel.trusted and (
+                authenticated
+                or (
+                    self.signing is None and self.trusted_sysids is not None and src[0] in self.trusted_sysids
+                )
+            ):
+                self._promote(channel)
             self._heard(src, msg, channel, now_s)
-            if self._queue.full():
-                self._queue.get_nowait()  # the newest commands matter more than the oldest
+            if kind == "SETUP_SIGNING":
+                self._setup_signing(msg, src, authenticated)
+                continue
+            queue, limit = (
+                (self._rx, _RX_QUEUE) if channel.trusted else (self._rx_untrusted, _RX_QUEUE_UNTRUSTED)
+            )
+            if len(queue) >= limit:
+                queue.popleft()  # the newest commands matter more than the oldest
                 self.rx_dropped += 1
-            self._queue.put_nowait((msg, src))
+            queue.append((msg, src))
+            self._rx_ready.set()
+
+    def _promote(self, channel: _Channel) -> None:
+        if isinstance(channel.link, _UdpLink):
+            channel.link.promote(channel)
+        else:
+            channel.trusted = True
+
+    def _setup_signing(self, msg: MAVLinkMessage, src: Peer, authenticated: bool) -> None:
+        """SETUP_SIGNING: a new key, only from an authenticated peer of a signing vehicle."""
+        if msg.target_system not in (0, self.system_id):
+            return
+        if self.signing is None or not authenticated:
+            why = "signing is off here" if self.signing is None else "not signed with the current key"
+            text = f"SETUP_SIGNING refused: {why}"
+        else:
+            problem = self.signing.rotate(bytes(msg.secret_key), int(msg.initial_timestamp))
+            text = f"SETUP_SIGNING refused: {problem}" if problem else "Signing key changed"
+            if problem is None:
+                log.warning("gcs: signing key rotated by %s", src)
+                if self.on_key_rotated is not None:
+                    self.on_key_rotated(self.signing)
+        severity = (
+            mavlink.MAV_SEVERITY_NOTICE if text == "Signing key changed" else mavlink.MAV_SEVERITY_WARNING
+        )
+        self.send([Send(statustext(text, severity), to=src)])
 
     def _heard(self, src: Peer, msg: MAVLinkMessage, channel: _Channel, now_s: float) -> None:
         info = self.peers.get(src)

@@ -31,6 +31,14 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.base import MAVLinkMessage
+from autopilot.gcs.statefiles import (
+    StateFileError,
+    StateReport,
+    finite_int,
+    finite_number,
+    quarantine,
+    read_json,
+)
 
 log = logging.getLogger(__name__)
 
@@ -392,6 +400,16 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 _INT_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type")
+_INT_RANGES = {  # what MISSION_ITEM_INT carries
+    "seq": (0, 65535),
+    "frame": (0, 255),
+    "command": (0, 65535),
+    "current": (0, 255),
+    "autocontinue": (0, 255),
+    "x": (-(2**31), 2**31 - 1),
+    "y": (-(2**31), 2**31 - 1),
+    "mission_type": (0, 255),
+}
 _FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
 
 
@@ -410,17 +428,19 @@ def _item_from_json(obj: object, index: int) -> MissionItem:
     values: dict[str, Any] = {}
     for name in _INT_FIELDS:
         v = obj.get(name)
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise ValueError(f"items[{index}].{name}: expected an integer, got {v!r}")
+        lo, hi = _INT_RANGES[name]
+        if finite_int(v, lo, hi) is None:
+            raise ValueError(f"items[{index}].{name}: expected an integer in {lo}..{hi}, got {str(v)[:20]}")
         values[name] = v
     for name in _FLOAT_FIELDS:
         v = obj.get(name)
+        number = finite_number(v)
         if v is None:
             values[name] = math.nan
-        elif isinstance(v, int | float) and not isinstance(v, bool):
-            values[name] = float(v)
+        elif number is not None:
+            values[name] = number
         else:
-            raise ValueError(f"items[{index}].{name}: expected a number or null, got {v!r}")
+            raise ValueError(f"items[{index}].{name}: expected a finite number or null, got {str(v)[:20]}")
     return MissionItem(**values)
 
 
@@ -437,23 +457,26 @@ def save_mission(path: Path, items: Sequence[MissionItem]) -> None:
     atomic_write_text(Path(path), json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
-def load_mission(path: Path, limits: VehicleLimits | None = None) -> list[MissionItem]:
+def load_mission(
+    path: Path, limits: VehicleLimits | None = None, report: StateReport | None = None
+) -> list[MissionItem]:
     """The persisted mission; a missing or corrupt file gives [] and a logged warning, never a crash.
 
-    With ``limits``, a stored mission that no longer validates (e.g. a smaller max depth) is
-    also dropped with a warning.
+    A corrupt file (or one with any refused item: a mission is flown whole or not at all) is
+    moved aside to ``mission.json.corrupt-TIMESTAMP`` and recorded in ``report``
+    (``autopilot.gcs.statefiles``). With ``limits``, a stored mission that no longer validates
+    (e.g. a smaller max depth) is also moved aside.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+        doc = read_json(path)
+    except StateFileError as exc:
+        quarantine(path, str(exc), report)
+        return []
+    if doc is None:
         log.info("no persisted mission at %s; starting with an empty mission", path)
         return []
-    except (OSError, UnicodeDecodeError) as exc:
-        log.warning("cannot read persisted mission %s (%s); starting with an empty mission", path, exc)
-        return []
     try:
-        doc = json.loads(text)
         if not isinstance(doc, dict) or doc.get("format") != MISSION_FILE_FORMAT:
             raise ValueError(f"expected a JSON object with format {MISSION_FILE_FORMAT!r}")
         if doc.get("version") != MISSION_FILE_VERSION:
@@ -465,18 +488,12 @@ def load_mission(path: Path, limits: VehicleLimits | None = None) -> list[Missio
         for i, item in enumerate(items):
             if item.seq != i:
                 raise ValueError(f"items[{i}].seq is {item.seq}, expected {i}")
-    except ValueError as exc:  # json.JSONDecodeError is a ValueError
-        log.warning("corrupt persisted mission %s (%s); starting with an empty mission", path, exc)
+    except ValueError as exc:
+        quarantine(path, str(exc), report)
         return []
     if limits is not None:
         result, seq, reason = validate_mission(items, limits)
         if result != mavlink.MAV_MISSION_ACCEPTED:
-            log.warning(
-                "persisted mission %s refused (%s at item %s: %s); starting with an empty mission",
-                path,
-                result_name(result),
-                seq,
-                reason,
-            )
+            quarantine(path, f"item {seq}: {reason}", report)
             return []
     return items

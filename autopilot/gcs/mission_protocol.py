@@ -132,7 +132,11 @@ class MissionServer:
         items: Sequence[MissionItem] = (),
         item_timeout_s: float = 1.5,
         max_retries: int = 5,
+        persist: Callable[[tuple[MissionItem, ...]], str | None] | None = None,
     ) -> None:
+        """``persist``: saves a mission before it is accepted; a returned reason means it could
+        not be saved, and the upload (or clear) is refused with MAV_MISSION_ERROR."""
+        self.persist = persist
         self.system_id = system_id
         self.component_id = component_id
         self.limits = limits
@@ -246,9 +250,20 @@ class MissionServer:
         reason_msg = Send(statustext(text, mavlink.MAV_SEVERITY_WARNING), to=up.peer)
         return [reason_msg, self._end(up, result, now_s, seq)]
 
-    def _clear(self) -> None:
+    def _save(self, items: tuple[MissionItem, ...]) -> str | None:
+        return None if self.persist is None else self.persist(items)
+
+    def _clear(self, peer: Peer, mission_type: int) -> list[Send]:
+        """Clear (saved first); the ACK, ACCEPTED or MAV_MISSION_ERROR with the reason."""
+        problem = self._save(())
+        if problem is not None:
+            return [
+                Send(statustext(f"Mission: {problem}", mavlink.MAV_SEVERITY_WARNING), to=peer),
+                self._ack(peer, mavlink.MAV_MISSION_ERROR, mission_type),
+            ]
         self._items = ()
         self._events.append(MissionCleared())
+        return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
 
     # --- handlers --------------------------------------------------------------------------------
 
@@ -268,8 +283,7 @@ class MissionServer:
                 self._ack(peer, mavlink.MAV_MISSION_NO_SPACE, mission_type),
             ]
         if count == 0:
-            self._clear()
-            return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
+            return self._clear(peer, mission_type)
         self._upload = _Upload(peer=peer, count=count, mission_type=mission_type, deadline_s=now_s)
         return [self._request(self._upload, now_s)]
 
@@ -307,6 +321,9 @@ class MissionServer:
         result, _seq, reason = validate_mission(up.items, self.limits)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             return self._fail(up, result, reason, now_s, seq=last_seq)
+        problem = self._save(tuple(up.items))
+        if problem is not None:  # the last saved mission stays the mission
+            return self._fail(up, mavlink.MAV_MISSION_ERROR, problem, now_s, seq=last_seq)
         self._items = tuple(up.items)
         self._events.append(MissionAccepted(self._items))
         return [self._end(up, mavlink.MAV_MISSION_ACCEPTED, now_s, last_seq)]
@@ -354,8 +371,8 @@ class MissionServer:
     def _on_clear_all(self, msg: MAVLinkMessage, peer: Peer, now_s: float) -> list[Send]:
         mission_type = int(msg.mission_type)
         if mission_type in (_MISSION, mavlink.MAV_MISSION_TYPE_ALL):
-            self._clear()
-        elif mission_type not in _NO_ITEMS_TYPES:
+            return self._clear(peer, mission_type)
+        if mission_type not in _NO_ITEMS_TYPES:
             return [self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
         return [self._ack(peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
 

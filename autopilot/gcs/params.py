@@ -42,6 +42,7 @@ from autopilot.config import (
     TrajectoryLimits,
 )
 from autopilot.control.ardusub import ARDUSUB_DEFAULTS, TRANSLATION
+from autopilot.gcs.statefiles import StateFileError, StateReport, finite_number, quarantine, read_json
 
 log = logging.getLogger(__name__)
 
@@ -803,7 +804,10 @@ class ParamStore:
         *,
         constraints: Sequence[Constraint] | None = None,
         writer: Callable[[Path, bytes], None] = atomic_write_bytes,
+        report: StateReport | None = None,
     ) -> None:
+        """``report``: where a refused ``persist_path`` is recorded (it is moved aside)."""
+        self._report = report
         self._specs: dict[str, ParamSpec] = {}
         for s in specs:
             if s.name in self._specs:
@@ -953,37 +957,42 @@ class ParamStore:
         return ""
 
     def _load(self, path: Path) -> None:
+        """Saved values, each checked on its own (autopilot.gcs.statefiles): a file that cannot
+        be read as a whole, or with a refused entry, is moved aside and reported; the good
+        entries still apply (and are saved again at once)."""
         try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
+            doc = read_json(path)
+        except StateFileError as exc:
+            quarantine(path, str(exc), self._report)
             return
-        except (OSError, UnicodeDecodeError) as exc:
-            log.warning("%s: cannot read saved parameters (%s); using defaults", path, exc)
-            return
-        try:
-            doc = json.loads(text)
-        except ValueError as exc:
-            log.warning("%s: corrupt parameter file (%s); using defaults", path, exc)
+        if doc is None:
             return
         if (
             not isinstance(doc, dict)
             or doc.get("version") != PERSIST_VERSION
             or not isinstance(doc.get("params"), dict)
         ):
-            log.warning("%s: not a version-%d parameter file; using defaults", path, PERSIST_VERSION)
+            quarantine(path, f"not a version-{PERSIST_VERSION} parameter file", self._report)
             return
         loaded: list[str] = []
+        refused: list[str] = []
         for name, value in doc["params"].items():
             spec = self._specs.get(name)
             if spec is None:
                 log.warning("%s: ignoring unknown parameter %r", path, name)
                 continue
-            problem = spec.check(value)
-            if problem is not None:
+            number = finite_number(value)
+            problem = f"{name}: not a finite number" if number is None else spec.check(number)
+            if problem is not None or number is None:
                 log.warning("%s: ignoring saved value: %s", path, problem)
+                refused.append(problem or name)
                 continue
-            self._values[name] = spec.normalise(value)
+            self._values[name] = spec.normalise(number)
             loaded.append(name)
+        if refused:
+            more = f" (+{len(refused) - 1})" if len(refused) > 1 else ""
+            quarantine(path, f"{refused[0]}{more}", self._report)
+            self._save()
         # Saved values may break a rule against a default that changed in the config since.
         for c in self._constraints:
             if c.violated(self._values[c.lower], self._values[c.upper]):

@@ -133,7 +133,10 @@ def passphrase_to_key(passphrase: str) -> bytes:
 def new_passphrase() -> str:
     """A random passphrase (256 bits, URL-safe base64 without spaces, so MAVProxy takes it as one
     argument)."""
-    return secrets.token_urlsafe(KEY_BYTES)
+    while True:
+        passphrase = secrets.token_urlsafe(KEY_BYTES)
+        if passphrase[0].isalnum():  # a leading "-" would read as an option to a command line
+            return passphrase
 
 
 def timestamp_from_unix(unix_s: float) -> int:

@@ -136,6 +136,9 @@ class TelemetrySnapshot:
     load_pct: float = 0.0
     firmware_link_drop_rate: int = 0
     """Frames lost on the firmware link, in c% (0..10000), reported as SYS_STATUS drop_rate_comm."""
+    errors_count: tuple[int, int, int, int] = (0, 0, 0, 0)
+    """SYS_STATUS errors_count1..4 (docs/security.md): ground-station frames dropped by signing,
+    refused by the sysid allow-list, dropped by the per-peer rate limits; 4 is unused."""
 
 
 def base_mode(armed: bool, custom_mode: int) -> int:
@@ -406,10 +409,7 @@ class TelemetryScheduler:
             _clamp_int(snap.battery_remaining_pct, 0, 100, -1),
             _clamp_int(snap.firmware_link_drop_rate, 0, 10000, 0),
             0,
-            0,
-            0,
-            0,
-            0,
+            *(_clamp_int(n, 0, UINT16_MAX, UINT16_MAX) for n in snap.errors_count),
             snap.sensors_present_ext & 0xFFFFFFFF,
             snap.sensors_enabled_ext & 0xFFFFFFFF,
             snap.sensors_health_ext & 0xFFFFFFFF,
