@@ -1,0 +1,175 @@
+"""GcsHub over real loopback UDP under strangers: signed and allow-listed stations are never
+evicted by unknown senders, who share a bounded table and queue; SETUP_SIGNING rotates the key
+only from an authenticated station, and the new key is written back owner-only."""
+
+from __future__ import annotations
+
+import asyncio
+import stat
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.gcs.base import Send
+from autopilot.gcs.endpoint import _UDP_MAX_ADDRESSES, GcsHub
+from autopilot.gcs.guard import GcsGuard
+from autopilot.gcs.security import GcsSecurity
+from autopilot.gcs.signing import SigningPolicy, passphrase_to_key, timestamp_from_unix
+from autopilot.gcs.signing_files import read_key_file, write_key_file
+from autopilot.gcs.statefiles import StateReport
+from tests.test_gcs_endpoint import VEHICLE, UdpClient, gcs_heartbeat, open_hub, port_of, vehicle_heartbeat
+
+KEY = passphrase_to_key("fairness-owner")
+NEW_KEY = passphrase_to_key("fairness-rotated")
+WRONG = passphrase_to_key("fairness-stranger")
+STRANGERS = 64
+
+
+@pytest.fixture
+async def hubs() -> AsyncIterator[list[GcsHub]]:
+    opened: list[GcsHub] = []
+    yield opened
+    for hub in opened:
+        await hub.close()
+
+
+def encoder(key: bytes | None, sysid: int = 255, compid: int = 190) -> Any:
+    m = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    if key is not None:
+        m.signing.secret_key = key
+        m.signing.sign_outgoing = True
+        m.signing.timestamp = timestamp_from_unix(time.time())
+    return m
+
+
+async def received(client: UdpClient, kind: str, n: int, timeout_s: float = 5.0) -> int:
+    """How many ``kind`` the client got, waiting until ``n`` or the timeout."""
+    got = 0
+
+    async def wait() -> None:
+        nonlocal got
+        while got < n:
+            msg, _ = await client.inbox.get()
+            got += msg.get_type() == kind
+
+    try:
+        await asyncio.wait_for(wait(), timeout_s)
+    except TimeoutError:
+        pass
+    return got
+
+
+async def flood(port: int, frames_each: int, key: bytes | None) -> list[UdpClient]:
+    strangers = [await UdpClient.open() for _ in range(STRANGERS)]
+    for _ in range(frames_each):
+        for j, s in enumerate(strangers):
+            s.send(gcs_heartbeat().pack(encoder(key, sysid=1 + j)), port)
+        # let the hub read (asyncio takes one datagram per wake-up): a flood of ~20k frames/s,
+        # not a kernel socket-buffer overflow (about 256 small datagrams fit)
+        await asyncio.sleep(0.002)
+    return strangers
+
+
+async def owner_heard(hub: GcsHub, owner: UdpClient, codec: Any) -> None:
+    owner.send(gcs_heartbeat().pack(codec), port_of(hub))
+    while True:
+        msg, _ = await asyncio.wait_for(hub.recv(), 5.0)
+        if msg.get_srcSystem() == 255:
+            return
+
+
+async def test_a_signed_station_keeps_its_place_under_a_64_port_flood(hubs: list[GcsHub]) -> None:
+    policy = SigningPolicy(KEY, now_unix_s=time.time())
+    hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], signing=policy)
+    owner, codec = await UdpClient.open(), encoder(KEY)
+    await owner_heard(hub, owner, codec)
+    strangers = await flood(port_of(hub), 20, None) + await flood(port_of(hub), 5, WRONG)
+    await asyncio.sleep(0.2)  # the hub drains its socket (no event to wait on for "nothing more")
+    link = hub.links[0]
+    stats = link.stats
+    assert stats.evicted >= 2 * STRANGERS - _UDP_MAX_ADDRESSES
+    assert len(link.channels()) <= _UDP_MAX_ADDRESSES + 1
+    print(f"flood: {stats.signing_drops}, evicted {stats.evicted}")
+    assert stats.signing_drops["unsigned"] > 0.9 * 20 * STRANGERS
+    assert stats.signing_drops["bad_signature"] > 0.9 * 5 * STRANGERS
+    for _ in range(5):
+        hub.send([Send(vehicle_heartbeat())])
+    assert await received(owner, "HEARTBEAT", 5) == 5  # still a peer: broadcasts reach it
+    for s in strangers:
+        assert s.transport is not None
+        s.transport.close()
+
+
+async def test_an_allow_listed_station_keeps_its_place_without_signing(hubs: list[GcsHub]) -> None:
+    hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], trusted_sysids=frozenset({255}))
+    owner, codec = await UdpClient.open(), encoder(None)
+    await owner_heard(hub, owner, codec)
+    strangers = await flood(port_of(hub), 5, None)
+    await asyncio.sleep(0.2)
+    hub.send([Send(vehicle_heartbeat())])
+    assert await received(owner, "HEARTBEAT", 1) == 1
+    # without a list, the same flood pushes the station out (the issue's "telemetry denial")
+    hub2 = await open_hub(hubs, ["udpin:127.0.0.1:0"])
+    owner2 = await UdpClient.open()
+    await owner_heard(hub2, owner2, codec)
+    await flood(port_of(hub2), 5, None)
+    await asyncio.sleep(0.2)
+    hub2.send([Send(vehicle_heartbeat())])
+    assert await received(owner2, "HEARTBEAT", 1, timeout_s=1.0) == 0
+    for s in strangers:
+        assert s.transport is not None
+        s.transport.close()
+
+
+async def test_trusted_frames_are_read_before_a_backlog_of_strangers(hubs: list[GcsHub]) -> None:
+    hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], trusted_sysids=frozenset({255}))
+    owner, codec = await UdpClient.open(), encoder(None)
+    await owner_heard(hub, owner, codec)
+    stranger = await UdpClient.open()
+    for i in range(600):
+        stranger.send(gcs_heartbeat().pack(encoder(None, sysid=7)), port_of(hub))
+        if i % 50 == 0:
+            await asyncio.sleep(0.002)  # (a backlog in the hub, not in the kernel's buffer)
+    arm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    owner.send(arm.pack(codec), port_of(hub))
+    await asyncio.sleep(0.2)  # everything is in the hub's queues, unread
+    msg, src = await hub.recv()
+    assert src == (255, 190) and msg.get_type() == "COMMAND_LONG"
+    assert hub.rx_dropped >= 600 - 512  # the strangers' share is bounded
+
+
+async def test_setup_signing_rotates_the_key_only_from_an_authenticated_station(
+    hubs: list[GcsHub], tmp_path: Path
+) -> None:
+    path = tmp_path / "signing.key"
+    write_key_file(path, KEY, overwrite=False)
+    guard = GcsGuard(
+        GcsSecurity(key=KEY, key_file=path), tmp_path, StateReport(), links=[], system_id=1, component_id=1
+    )
+    hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], **guard.hub_kwargs())
+    port = port_of(hub)
+    owner, codec = await UdpClient.open(), encoder(KEY)
+    await owner_heard(hub, owner, codec)
+    stranger = await UdpClient.open()
+    offer = mavlink.MAVLink_setup_signing_message(1, 1, list(WRONG), 0)
+    stranger.send(offer.pack(encoder(None, sysid=9)), port)  # unsigned: dropped
+    stranger.send(offer.pack(encoder(WRONG, sysid=9)), port)  # wrong key: dropped
+    owner.send(mavlink.MAVLink_setup_signing_message(1, 1, list(NEW_KEY), 0).pack(codec), port)
+    msg, _ = await owner.next("STATUSTEXT")
+    assert msg.text == "Signing key changed"
+    assert guard.policy.key == NEW_KEY
+    assert read_key_file(path) == NEW_KEY and stat.S_IMODE(path.stat().st_mode) == 0o600
+    drops = hub.links[0].stats.signing_drops
+    assert drops["unsigned"] == 1 and drops["bad_signature"] == 1
+    # the old key no longer works; the new one does
+    owner.send(gcs_heartbeat().pack(codec), port)
+    codec.signing.secret_key = NEW_KEY
+    owner.send(gcs_heartbeat().pack(codec), port)
+    msg, src = await asyncio.wait_for(hub.recv(), 5.0)
+    assert src == (255, 190) and msg._signed
+    assert drops["bad_signature"] == 2
+    assert VEHICLE == (1, 1)
