@@ -145,6 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     _robustness_commands(sub)
 
+    from autopilot.keygen import add_parser as add_keygen
+
+    add_keygen(sub)
+
     mi = sub.add_parser("mission", help="upload or download a mission over MAVLink (a small ground station)")
     mi.add_argument("action", choices=("upload", "download"), help="send FILE, or fetch into FILE")
     mi.add_argument("file", metavar="FILE", help="QGC WPL 110 (.txt, .waypoints) or QGroundControl .plan")
@@ -284,6 +288,12 @@ def _gcs_options(p: argparse.ArgumentParser, default_help: str) -> None:
         action="store_true",
         help="also record the firmware link's frames, in a firmware-*.tlog beside the GCS log",
     )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing on every GCS link with this key file (autopilot keygen); "
+        "default: autopilot.gcs.signing.key_file, else unsigned",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -300,6 +310,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_scenario(args)
         if args.command == "run":
             return _cmd_run(args)
+        if args.command == "keygen":
+            from autopilot.keygen import cmd_keygen
+
+            return cmd_keygen(args)
         if args.command == "mission":
             return _cmd_mission(args)
         if args.command in ("campaign", "tune", "report"):
@@ -376,6 +390,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     )
     state_dir = state_dir_for(config, args.state_dir)
     links = args.gcs or [DEFAULT_SIM_GCS]
+    from autopilot.gcs.security import load_security
+
+    security = load_security(config, key_file=args.signing_key)
     progress = _Progress(enabled=not args.quiet and not args.serve)
 
     def ready() -> None:
@@ -397,6 +414,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
             record_tlog=not args.no_tlog,
             on_ready=ready,
             firmware_tlog=args.tlog_firmware,
+            security=security,
         )
 
     try:
@@ -580,6 +598,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     state_dir = state_dir_for(config, args.state_dir)
     links = args.gcs or list(config.autopilot.gcs_links)
     check_links("--gcs" if args.gcs else f"{config.path}: autopilot.gcs.links", links)
+    from autopilot.gcs.security import exposed_links, load_security
+
+    security = load_security(config, key_file=args.signing_key)
+    if not security.signing and exposed_links(links):
+        print(
+            f"autopilot: WARNING: UNSIGNED ground-station link(s) {', '.join(exposed_links(links))}: anyone "
+            "who reaches them can arm, disarm and command this vehicle. Use --signing-key FILE "
+            "(autopilot keygen) or autopilot.gcs.signing.key_file (docs/security.md).",
+            file=sys.stderr,
+            flush=True,
+        )
 
     async def go() -> int:
         stop = asyncio.Event()
@@ -599,6 +628,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 tlog_dir=Path(args.log_dir) if args.log_dir else None,
                 record_tlog=not args.no_tlog,
                 firmware_tlog=args.tlog_firmware,
+                security=security,
+                warn_unsigned=True,
             ) as parts:
                 notifier.notify("READY=1", f"STATUS=firmware link {link_url}, GCS {', '.join(links)}")
 

@@ -23,6 +23,7 @@ from autopilot.app import ServiceParts, service_parts
 from autopilot.config import VehicleConfig
 from autopilot.core import StepResult
 from autopilot.flight import scenario_mission
+from autopilot.gcs.security import GcsSecurity
 from autopilot.mission_runner import MissionItem
 from autopilot.service import FirmwarePump, FlightOptions
 from autopilot.vehicle import Vehicle
@@ -104,6 +105,7 @@ async def fly_sim(
     on_ready: Callable[[], None] | None = None,
     firmware_tlog: bool = False,
     on_vehicle: Callable[[Vehicle], None] | None = None,
+    security: GcsSecurity | None = None,
 ) -> SimResult:
     """Spawn the SITL on a pty and fly; thrusters neutral and the SITL stopped at the end.
 
@@ -131,6 +133,7 @@ async def fly_sim(
             record_tlog=record_tlog,
             reference_yaw_rad=None if ref_yaw is None else math.radians(ref_yaw),
             settle_band=settle,
+            security=security,
             firmware_tlog=firmware_tlog and record_tlog,
         ) as parts:
             if on_vehicle is not None:
