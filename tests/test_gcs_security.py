@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import socket
+import sys
 import time
 from pathlib import Path
 
@@ -222,3 +223,56 @@ def test_a_bad_key_file_is_a_cli_error_naming_it(tmp_path: Path, key: str | None
     assert proc.returncode == 2
     assert str(path) in proc.stderr and "--signing-key" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_keygen_writes_an_owner_only_key_and_prints_the_passphrase(tmp_path: Path) -> None:
+    from tests.helpers import run_cli
+
+    out = tmp_path / "keys" / "rov.key"
+    proc = run_cli("keygen", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    key = out.read_bytes()
+    assert len(key) == 32 and stat_mode(out) == 0o600
+    lines = dict(line.split(":", 1) for line in proc.stdout.splitlines() if ":" in line)
+    passphrase = lines["passphrase"].strip()
+    assert passphrase_to_key(passphrase) == key  # what MAVProxy's `signing setup` derives
+    assert lines["key (hex)"].strip() == key.hex()
+    assert f"signing key {passphrase}" in proc.stdout
+    again = run_cli("keygen", "--out", str(out))
+    assert again.returncode == 2 and str(out) in again.stderr and "--force" in again.stderr
+    assert out.read_bytes() == key
+    assert run_cli("keygen", "--out", str(out), "--force").returncode == 0
+    assert out.read_bytes() != key
+
+
+def stat_mode(path: Path) -> int:
+    return path.stat().st_mode & 0o777
+
+
+@pytest.mark.parametrize("signed", [False, True], ids=["unsigned", "signed"])
+def test_run_warns_loudly_when_an_exposed_link_is_unsigned(tmp_path: Path, signed: bool) -> None:
+    from tests.helpers import Proc
+
+    extra = ["--signing-key", str(key_file(tmp_path))] if signed else []
+    run = Proc(
+        [
+            sys.executable,
+            "-m",
+            "autopilot.cli",
+            "run",
+            "--config",
+            str(REPO / "configs" / "leonard.yaml"),
+            "--link",
+            f"serial:{tmp_path}/no-such-tty:115200",  # no firmware: the GCS side starts anyway
+            "--gcs",
+            "udpin:0.0.0.0:0",
+            "--state-dir",
+            str(tmp_path / "state"),
+            *extra,
+        ]
+    )
+    run.wait_for("gcs link open", 30.0)  # the warning, if any, comes before the links open
+    run.stop()
+    out = run.output()
+    assert ("WARNING: UNSIGNED ground-station link(s) udpin:0.0.0.0:0" in out) != signed, out
+    assert "Traceback" not in out
