@@ -34,6 +34,18 @@ def check_output_file(option: str, path: str | None) -> None:
         raise UsageError(f"{option} {path}: the folder {folder} is not writable")
 
 
+def ensure_dir(option: str, path: str | Path) -> Path:
+    """The folder ``path`` (created with its parents) for ``option``, or a UsageError."""
+    p = Path(path).expanduser()
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot create the folder ({exc.strerror or exc})") from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {path}: the folder is not writable")
+    return p
+
+
 def check_module(option: str, module: str, extra: str) -> None:
     """``module`` can be imported (an optional dependency of ``option``)."""
     try:

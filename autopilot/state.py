@@ -54,6 +54,11 @@ def run_log_dir(override: str | None, environ: Mapping[str, str]) -> Path | None
 
 
 def _make_dir(config: VehicleConfig, text: str, key: str) -> Path:
+    """Created; a failure blames the option or variable, or the vehicle file for its own key."""
+    from autopilot.cli_checks import ensure_dir
+
+    if key.startswith(("-", "$")):
+        return ensure_dir(key, text)
     path = Path(text).expanduser()
     try:
         path.mkdir(parents=True, exist_ok=True)

@@ -164,3 +164,21 @@ def test_downloaded_values_are_float32_shortest(tmp_path: Path) -> None:
     exact = [MissionItem(seq=0, frame=mav.MAV_FRAME_LOCAL_NED, command=mav.MAV_CMD_NAV_WAYPOINT, param2=0.1)]
     save_mission_file(txt, exact)
     assert load_mission_file(txt)[0].param2 == 0.1
+
+
+@pytest.mark.parametrize("option", ["--state-dir", "--log-dir"])
+def test_folders_that_cannot_be_made(tmp_path: Path, option: str) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    proc = run_cli("sim", "--speed", "max", option, str(blocker / "sub"))
+    line = _one_line_error(proc, option, "cannot create the folder")
+    assert "leonard.yaml" not in line
+
+
+def test_mission_download_into_a_missing_folder(tmp_path: Path) -> None:
+    """Refused before any vehicle is waited for (no --timeout-s spent)."""
+    target = tmp_path / "nowhere" / "m.txt"
+    t0 = time.monotonic()
+    proc = run_cli("mission", "download", str(target), "--gcs", "udpout:127.0.0.1:9", "--timeout-s", "30")
+    _one_line_error(proc, str(target.parent), "does not exist")
+    assert time.monotonic() - t0 < FAST_S
