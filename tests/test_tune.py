@@ -13,6 +13,7 @@ from autopilot.campaign import plant_holds
 from autopilot.config import CONFIG_DIR, load_vehicle
 from autopilot.tune import (
     BUDGET_FRACTION,
+    TRAIN_FAMILY_N,
     TRAIN_SEED,
     Bounds,
     apply_to_vehicle_file,
@@ -62,7 +63,7 @@ def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(tmp_path: Path)
     record = tune(LEONARD, "smc", family, trials=3, plants=1, check=1, workers=1, progress=False)
     assert record["controller"] == "smc"
     assert all(len(v) == 1 for v in record["train_plants"].values())
-    members = sample_family(family, LEONARD.plant, 12, TRAIN_SEED)
+    members = sample_family(family, LEONARD.plant, TRAIN_FAMILY_N, TRAIN_SEED)
     for sc, train in record["train_plants"].items():
         check = record["check_plants"][sc]
         # the first plants of the training family that can hold the scenario's depth load at all
