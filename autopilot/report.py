@@ -842,7 +842,7 @@ def _summary_order(s: Mapping[str, Any]) -> tuple[int, str, int, str, int]:
 def _summary_table_html(summary: Sequence[Mapping[str, Any]]) -> str:
     head = (
         "controller", "scenario", "axis", "n", "nominal", "p50", "p90", "max",
-        "p50 ÷ nom", "p90 ÷ nom", "max ÷ nom", "Λ at Λ*",
+        "p50 ÷ nom", "p90 ÷ nom", "max ÷ nom", "Λ at Λ*", "holdable", "p90 holdable",
     )  # fmt: skip
     parts = ["<table><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
     for s in sorted(summary, key=_summary_order):
@@ -855,9 +855,14 @@ def _summary_table_html(summary: Sequence[Mapping[str, Any]]) -> str:
             f"<td>{_num(s['p90'], '.4f')}</td><td>{_num(s['max'], '.4f')}</td>"
             f"<td>{_num(s['p50_ratio'], '.2f')}</td><td>{_num(s['p90_ratio'], '.2f')}</td>"
             f"<td>{_num(s['max_ratio'], '.2f')}</td>"
-            f"<td>{'—' if math.isnan(lam) else f'{lam:.0%}'}</td></tr>"
+            f"<td>{'—' if math.isnan(lam) else f'{lam:.0%}'}</td>"
+            f"<td>{s.get('n_holdable', '—')}/{s['n']}</td><td>{_num(s.get('p90_holdable'), '.4f')}</td></tr>"
         )
     parts.append("</table>")
+    parts.append(
+        "<p>holdable: family plants whose thrusters can hold the scenario's static depth load "
+        "(|B − W| after any buoyancy step ≤ 85 % of the depth authority); no law can hold the others.</p>"
+    )
     return "\n".join(parts)
 
 
