@@ -6,8 +6,8 @@ import argparse
 import asyncio
 import functools
 import json
-import logging
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -20,8 +20,19 @@ from autopilot.cli_checks import (
     check_links,
     check_module,
     check_output_file,
+    ensure_dir,
 )
 from autopilot.config import CONTROLLERS, ConfigError, VehicleConfig, load_vehicle
+from autopilot.install_unit import add_install_unit_command, install_unit_command
+from autopilot.oplog import LOG_LEVELS, configure_logging
+from autopilot.state import (
+    add_params_command,
+    log_saved_differences,
+    params_command,
+    run_log_dir,
+    run_state_dir,
+    sim_state_dir,
+)
 
 TABLE_III = {
     # Table III of the paper: RAC on the real Leonard ROV (depth m, yaw rad).
@@ -61,7 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Autopilot for tethered ROVs flying the robust adaptive controller (RAC).",
         formatter_class=DefaultsHelpFormatter,
     )
-    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages (--log-level debug)")
+    p.add_argument(
+        "--log-level",
+        choices=LOG_LEVELS,
+        help="least severe log messages shown on stderr (default: info for run, warning otherwise)",
+    )
     sub = p.add_subparsers(
         dest="command",
         required=True,
@@ -84,7 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--controller", choices=CONTROLLERS, help="override autopilot.controller")
     run.add_argument("--exit-when-done", action="store_true", help="exit 0 when the mission is finished")
-    _gcs_options(run, default_help="default: autopilot.gcs.links of the config")
+    _gcs_options(
+        run,
+        default_help="default: autopilot.gcs.links of the config",
+        state_help="default: $STATE_DIRECTORY (systemd), else autopilot.state_dir",
+        log_help="default: $LOGS_DIRECTORY (systemd), else STATE_DIR/logs",
+    )
 
     sim = sub.add_parser(
         "sim",
@@ -128,7 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fly nothing: wait disarmed for a ground station until SIGINT/SIGTERM",
     )
-    _gcs_options(sim, default_help=f"default: {DEFAULT_SIM_GCS}, where QGroundControl listens")
+    _gcs_options(
+        sim,
+        default_help=f"default: {DEFAULT_SIM_GCS}, where QGroundControl listens",
+        state_help="default: a fresh temporary folder, forgotten at exit",
+        log_help="default: STATE_DIR/logs with --state-dir, else no .tlog",
+    )
 
     sc = sub.add_parser("scenario", help="one of the paper's scenarios in lockstep, with performance indices")
     sc.add_argument("name", help="paper-reference, S1-C1, S1-C2 or S2")
@@ -148,6 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     from autopilot.keygen import add_parser as add_keygen
 
     add_keygen(sub)
+    add_params_command(sub)
+    add_install_unit_command(sub)
 
     mi = sub.add_parser("mission", help="upload or download a mission over MAVLink (a small ground station)")
     mi.add_argument("action", choices=("upload", "download"), help="send FILE, or fetch into FILE")
@@ -269,7 +297,7 @@ def _robustness_commands(sub: Any) -> None:
     _workers_options(re_)
 
 
-def _gcs_options(p: argparse.ArgumentParser, default_help: str) -> None:
+def _gcs_options(p: argparse.ArgumentParser, default_help: str, state_help: str, log_help: str) -> None:
     p.add_argument(
         "--gcs",
         action="append",
@@ -279,9 +307,9 @@ def _gcs_options(p: argparse.ArgumentParser, default_help: str) -> None:
     p.add_argument(
         "--state-dir",
         metavar="DIR",
-        help="parameters and the accepted mission (default: autopilot.state_dir)",
+        help=f"parameters and the accepted mission ({state_help})",
     )
-    p.add_argument("--log-dir", metavar="DIR", help="where .tlog flight logs go (default: STATE_DIR/logs)")
+    p.add_argument("--log-dir", metavar="DIR", help=f"where .tlog flight logs go ({log_help})")
     p.add_argument("--no-tlog", action="store_true", help="record no .tlog")
     p.add_argument(
         "--tlog-firmware",
@@ -298,11 +326,7 @@ def _gcs_options(p: argparse.ArgumentParser, default_help: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.WARNING,
-        format="%(asctime)s %(name)s %(levelname)s: %(message)s",
-        stream=sys.stderr,
-    )
+    configure_logging(args.log_level, verbose=args.verbose, service=args.command == "run")
     try:
         if args.command == "sim":
             return _cmd_sim(args)
@@ -318,6 +342,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_mission(args)
         if args.command in ("campaign", "tune", "report"):
             return _cmd_robustness(args)
+        if args.command == "params":
+            return params_command(args)
+        if args.command == "install-unit":
+            return install_unit_command(args)
     except (ConfigError, UsageError) as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
@@ -368,7 +396,6 @@ def _install_stop(stop: asyncio.Event) -> None:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from autopilot.app import state_dir_for
     from autopilot.sim import SimRun, SitlError, fly_sim
     from sitl.scenarios import get_scenario
 
@@ -388,7 +415,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         mission=mission,
         initial_yaw_deg=args.initial_yaw_deg,
     )
-    state_dir = state_dir_for(config, args.state_dir)
+    state_dir = sim_state_dir(config, args.state_dir)
+    if args.log_dir:
+        ensure_dir("--log-dir", args.log_dir)
     links = args.gcs or [DEFAULT_SIM_GCS]
     from autopilot.gcs.security import load_security
 
@@ -415,6 +444,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
             on_ready=ready,
             firmware_tlog=args.tlog_firmware,
             security=security,
+            on_vehicle=lambda v: setattr(progress, "vehicle", v),
         )
 
     try:
@@ -446,6 +476,8 @@ class _Progress:
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
         self._last_s = -1.0
+        self.vehicle: Any = None
+        """set by fly_sim's on_vehicle: the mode and mission item shown."""
 
     def step(self, r: Any) -> None:
         if not self.enabled or r.reference is None:
@@ -454,8 +486,10 @@ class _Progress:
             return
         self._last_s = r.time_s
         eta, ref = r.estimate.eta, r.reference.eta_d
+        v = self.vehicle
+        where = "" if v is None else f"{v.mode.name:<10} item {v.current_seq():>3}  "
         print(
-            f"\r t {r.time_s:6.1f} s  depth {eta[2]:6.3f} m (ref {ref[2]:5.3f})  "
+            f"\r t {r.time_s:6.1f} s  {where}depth {eta[2]:6.3f} m (ref {ref[2]:5.3f})  "
             f"yaw {math.degrees(eta[5]):6.1f}° (ref {math.degrees(ref[5]):5.1f}°)",
             end="",
             file=sys.stderr,
@@ -583,10 +617,11 @@ def _plot(path: str, trace: Any, title: str) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from autopilot.app import service_parts, state_dir_for
+    from autopilot.app import service_parts
+    from autopilot.oplog import log_startup
+    from autopilot.runservice import fly_service
     from autopilot.sdnotify import Notifier
     from autopilot.service import FlightOptions
-    from firmware_bridge.transport import open_stream
 
     if args.link:
         check_links("--link", [args.link])
@@ -595,7 +630,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = load_vehicle(args.config)
     mission = _load_mission(args.mission)
     link_url = args.link or config.autopilot.firmware_link
-    state_dir = state_dir_for(config, args.state_dir)
+    state_dir = run_state_dir(config, args.state_dir, os.environ)
+    log_dir = run_log_dir(args.log_dir, os.environ)
+    if log_dir is not None and not args.no_tlog:
+        ensure_dir("--log-dir" if args.log_dir else "$LOGS_DIRECTORY", log_dir)
     links = args.gcs or list(config.autopilot.gcs_links)
     check_links("--gcs" if args.gcs else f"{config.path}: autopilot.gcs.links", links)
     from autopilot.gcs.security import exposed_links, load_security
@@ -613,37 +651,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     async def go() -> int:
         stop = asyncio.Event()
         _install_stop(stop)
-        try:
-            stream = await open_stream(link_url)
-        except (OSError, ValueError) as exc:
-            return _fail(f"cannot open the firmware link {link_url!r}: {exc}")
         notifier = Notifier()
-        try:
-            async with service_parts(
-                config,
-                state_dir=state_dir,
-                gcs_links=links,
-                controller=args.controller,
-                mission=mission or None,
-                tlog_dir=Path(args.log_dir) if args.log_dir else None,
-                record_tlog=not args.no_tlog,
-                firmware_tlog=args.tlog_firmware,
-                security=security,
-                warn_unsigned=True,
-            ) as parts:
-                notifier.notify("READY=1", f"STATUS=firmware link {link_url}, GCS {', '.join(links)}")
-
-                def tick() -> None:  # once a second, from the heartbeat loop: systemd's watchdog
-                    notifier.notify("WATCHDOG=1")
-
-                options = FlightOptions(auto_arm=args.arm, stop_when_mission_done=args.exit_when_done)
-                try:
-                    await parts.pump(stream, options, on_tick=tick).run(stop)
-                finally:
-                    notifier.notify("STOPPING=1")
-                vehicle = parts.vehicle
-        finally:
-            await stream.close()
+        async with service_parts(
+            config,
+            state_dir=state_dir,
+            gcs_links=links,
+            controller=args.controller,
+            mission=mission or None,
+            tlog_dir=log_dir,
+            record_tlog=not args.no_tlog,
+            firmware_tlog=args.tlog_firmware,
+            security=security,
+            warn_unsigned=True,
+        ) as parts:
+            tlogs = None if args.no_tlog else (log_dir or state_dir / "logs")
+            controller = parts.vehicle.core.controller_name
+            log_startup(config, controller, link_url, links, state_dir, tlogs, security.signing)
+            log_saved_differences(parts.store, config.path, state_dir)
+            options = FlightOptions(auto_arm=args.arm, stop_when_mission_done=args.exit_when_done)
+            await fly_service(parts, link_url, options, stop, notifier)
+            vehicle = parts.vehicle
         if args.exit_when_done and vehicle.mission_finished:
             print(f"mission finished, items reached {vehicle.reached()}")
             _print_table(vehicle.recorder.result())
@@ -668,6 +695,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         return _fail(
             f"{path}: unknown mission file type {path.suffix!r} (expected .txt, .waypoints or .plan)"
         )
+    else:
+        check_output_file("FILE", args.file)  # a folder that does not exist: before the download
     try:
         conn = mavutil_connection(args.gcs, source_system=255, source_component=190)
     except Exception as exc:  # mavutil raises many kinds for a bad URL

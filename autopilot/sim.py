@@ -26,6 +26,7 @@ from autopilot.flight import scenario_mission
 from autopilot.gcs.security import GcsSecurity
 from autopilot.mission_runner import MissionItem
 from autopilot.service import FirmwarePump, FlightOptions
+from autopilot.state import log_saved_differences
 from autopilot.vehicle import Vehicle
 from firmware_bridge.transport import open_pty_pair, stream_from_fd
 from sitl.scenarios import Scenario
@@ -110,8 +111,8 @@ async def fly_sim(
     """Spawn the SITL on a pty and fly; thrusters neutral and the SITL stopped at the end.
 
     ``serve``: fly nothing, wait disarmed for a ground station until ``stop``. Without a
-    ``state_dir`` (scenarios) parameters and missions come from the config alone, in a
-    throw-away directory, and nothing is recorded.
+    ``state_dir`` (``sim`` and ``scenario`` without ``--state-dir``) parameters and missions come
+    from the config alone, in a throw-away directory, and a .tlog only into ``tlog_dir``.
     """
     mission = list(run.mission) or (scenario_mission(run.scenario) if run.scenario else [])
     ref_yaw = run.reference_yaw_deg
@@ -122,7 +123,7 @@ async def fly_sim(
     with contextlib.ExitStack() as stack:
         if state_dir is None:
             state_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="autopilot-sim-")))
-            record_tlog = False
+            record_tlog = record_tlog and tlog_dir is not None  # a log in a throw-away folder is lost
         async with service_parts(
             config,
             state_dir=state_dir,
@@ -136,6 +137,7 @@ async def fly_sim(
             security=security,
             firmware_tlog=firmware_tlog and record_tlog,
         ) as parts:
+            log_saved_differences(parts.store, config.path, state_dir)
             if on_vehicle is not None:
                 on_vehicle(parts.vehicle)  # e.g. a trace recorder that reads the controller's Λ, σ
             result = await _fly(
