@@ -56,16 +56,6 @@ class ServiceParts:
         )
 
 
-def state_dir_for(config: VehicleConfig, override: str | None) -> Path:
-    path = Path(override if override is not None else config.autopilot.state_dir).expanduser()
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        key = "--state-dir" if override is not None else "autopilot.state_dir"
-        raise ConfigError(config.path, key, f"a writable directory ({exc.strerror})", str(path)) from None
-    return path
-
-
 @contextlib.asynccontextmanager
 async def service_parts(
     config: VehicleConfig,
