@@ -20,8 +20,9 @@ from pymavlink.dialects.v20 import common as mav
 
 from tests.e2e_helpers import MODE_DEPTH_HOLD, VEHICLE_SYSTEM, GcsClient, Proc, cli_args, free_udp_port
 
-RECONNECT_S = 2.0
-"""the device back at its path → frames flowing again (back-off ≤ 0.5 s, plus start-up)."""
+RECONNECT_S = 1.0
+"""the device back at its path → frames flowing again: measured 0.08–0.20 s; the back-off is at
+most 0.5 s (the issue asks for 2 s)."""
 
 
 def _sitl(link: Path, *extra: str) -> Proc:
