@@ -118,6 +118,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--truth-log", metavar="FILE.csv", help="write plant time, true η and ν each sample period"
     )
+    p.add_argument(
+        "--hil",
+        metavar="udpin:HOST:PORT",
+        help="firmware-in-the-loop: simulate only the plant, served on this UDP address to a real "
+        "firmware (firmware/, rovfw-host) that owns the --link serial device or pty; lockstep with "
+        "the firmware's sample clock (--pace and --speed do not apply) (default: the emulated firmware)",
+    )
+    p.add_argument(
+        "--firmware-exec",
+        metavar="PATH",
+        help="with --hil: start this firmware (rovfw-host) on the --link serial path against the "
+        "plant, and stop when it exits (default: wait for a separately started firmware)",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="log the firmware's state changes")
     return p
 
@@ -193,6 +206,11 @@ async def _run(args: argparse.Namespace) -> int:
         events=events,
     )
 
+    if args.hil is not None or args.firmware_exec is not None:
+        from sitl.hil import run_hil_cli
+
+        return await run_hil_cli(args, vehicle, sim, spec, rate_hz=rate_hz, watchdog_s=watchdog_s,
+                                 system_id=system_id, truth_log=_TruthLog)  # fmt: skip
     try:
         stream = await open_stream(spec, flush_input=False)  # keep the topside's first HEARTBEAT
     except (OSError, ValueError) as exc:
