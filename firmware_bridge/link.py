@@ -454,12 +454,16 @@ class FirmwareLink:
         return self._encoder.pack(msg)
 
     def encode_status(self, st: FirmwareStatus) -> bytes:
-        """SYS_STATUS: battery in mV and cA; leak = LEAK present with its extended health bit cleared."""
+        """SYS_STATUS: battery in mV and cA; leak = LEAK present with its extended health bit cleared;
+        ``errors_comm`` the CRC errors and ``errors_count1`` the dropped bytes this side has counted."""
         volt_mv = round(st.voltage_v * 1000.0) if math.isfinite(st.voltage_v) else 0xFFFF
         volt_mv = min(max(volt_mv, 0), 0xFFFF)
         current_ca = _i16(st.current_a * 100.0) if math.isfinite(st.current_a) else -1
         health_ext = 0 if st.leak else _LEAK
+        # errors_comm: CRC errors, errors_count1: dropped bytes, of what the topside sent (saturating)
+        crc_errors = min(self.health.crc_errors, 0xFFFF)
+        dropped = min(self.health.dropped_bytes, 0xFFFF)
         msg = mavlink.MAVLink_sys_status_message(
-            0, 0, 0, 0, volt_mv, current_ca, -1, 0, 0, 0, 0, 0, 0, _LEAK, _LEAK, health_ext
+            0, 0, 0, 0, volt_mv, current_ca, -1, 0, crc_errors, dropped, 0, 0, 0, _LEAK, _LEAK, health_ext
         )
         return self._encoder.pack(msg)
