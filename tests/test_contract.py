@@ -83,6 +83,7 @@ class Topside:
     heartbeats: list[tuple[int, FirmwareHeartbeat]] = field(default_factory=list)
     status_frames: list[Any] = field(default_factory=list)
     sent: bytearray = field(default_factory=bytearray)
+    received: bytearray = field(default_factory=bytearray)
     writes: list[tuple[float, bytes]] = field(default_factory=list)
     stop: asyncio.Event = field(default_factory=asyncio.Event)
     until: Callable[[Topside], bool] | None = None
@@ -105,6 +106,7 @@ class Topside:
     async def run(self, stream: Any) -> None:
         await self.write(stream, self.first)  # a lockstep firmware waits to hear the topside
         while data := await stream.read():
+            self.received += data
             for m in self.link.receive(data, time.monotonic()):
                 if isinstance(m, FirmwareHeartbeat):
                     self.heartbeats.append((len(self.imus), m))

@@ -1,0 +1,244 @@
+"""The C reference firmware (firmware/): the same bytes as the emulated firmware, paper-reference
+flown through it with the Python plant behind it, its MAVLink parser fuzzed under ASan/UBSan,
+the embedded port compile-checked, and autopilot-sitl --hil's arguments.
+
+The contract itself (watchdog, arming, clamping, bad frames) is tests/test_contract.py, which
+runs against both firmwares.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.config import load_vehicle
+from autopilot.sim import SimRun, fly_sim
+from firmware_bridge.link import FirmwareLink, LinkHealth, MavlinkFramer, TopsideLink
+from firmware_bridge.messages import FirmwareHeartbeat, ImuSample, ThrusterCommand, TopsideHeartbeat
+from sitl.firmware import FirmwareEmulator
+from sitl.hil import REPLY, REQUEST, HilPlant
+from sitl.scenarios import get_scenario
+from sitl.simulator import Simulator
+from tests.c_firmware import FIRMWARE_DIR, build, host_firmware
+from tests.test_contract import PLANT, PWM, N, Topside, fly, heartbeat, servo
+
+FUZZ_FRAMES = 100_000
+
+
+# --------------------------------------------------------------------------- the same bytes
+
+
+def noisy_controller(k: int, imu: ImuSample) -> list[bytes]:
+    """Armed from sample 10; commands that depend on the sensor noise (so on the seed)."""
+    u = int(np.clip(1500 + 400 * (imu.accel_m_s2[2] + 9.80665), 1100, 1900))
+    hb = heartbeat(k >= 10) if k in (0, 10) or k % 20 == 0 else b""
+    return [hb + servo(imu.time_boot_ms, 1500, 1500, u, u, u, 1500)]
+
+
+async def test_c_firmware_puts_the_same_bytes_on_the_wire_as_the_emulated_one() -> None:
+    flights = {k: await fly(k, Topside(noisy_controller, stop_after=120)) for k in ("emulated", "c")}
+    emu, c = flights["emulated"], flights["c"]
+    assert len(c.top.imus) == 120 and len(c.top.received) > 120 * 61
+    n = min(len(emu.top.received), len(c.top.received))  # the last sample races the stop
+    assert n > 119 * 61 and emu.top.received[:n] == c.top.received[:n]
+    assert emu.top.sent == c.top.sent  # so the topside answered the same
+    periods = min(len(emu.sim.periods), len(c.sim.periods))
+    assert [p for _, p in emu.sim.periods[:periods]] == [p for _, p in c.sim.periods[:periods]]
+    assert emu.sim.events_start_s == c.sim.events_start_s == pytest.approx(0.5)
+
+
+def test_hil_plant_reads_the_sensors_like_the_emulated_firmware() -> None:
+    """Sans-IO: the plant answers sample k with the emulator's readings of sample k, advances
+    one period per step, repeats its answer to a repeated request, and stops at the duration."""
+    emu = FirmwareEmulator(Simulator(PLANT, seed=3), rate_hz=20.0, pwm=PWM, watchdog_s=0.5)
+    plant = HilPlant(Simulator(PLANT, seed=3), rate_hz=20.0, pwm=PWM, duration_s=0.5)
+    link = TopsideLink()
+    pwm = [1500, 1500, 1700, 1700, 1700, 1500]
+    for k in range(10):
+        req = REQUEST.pack(b"RFWP", 1, k, 1, N, 0, *pwm, *[0] * (16 - N))
+        reply = plant.handle(req)
+        assert reply is not None and plant.handle(req) == reply  # idempotent
+        _, kk, t_ms, flags, _press, _temp, *rest = REPLY.unpack(reply)
+        imu = next(m for m in link.receive(emu.sample(), 0.0) if isinstance(m, ImuSample))
+        assert (kk, t_ms) == (k, imu.time_boot_ms) and flags & 4 == 0
+        emu.receive(armed_command(imu.time_boot_ms, pwm), 0.0)
+        emu.update_outputs(0.0)
+        emu.step()
+        assert rest[0] == pytest.approx(imu.accel_m_s2[0], abs=0.01)
+    stop = plant.handle(REQUEST.pack(b"RFWP", 1, 10, 1, N, 0, *pwm, *[0] * (16 - N)))
+    assert stop is not None and REPLY.unpack(stop)[3] & 4 and plant.done
+    assert np.array_equal(plant.sim.truth.eta, emu.sim.truth.eta)
+    assert plant.handle(b"short") is None and plant.stats.ignored_datagrams == 1
+
+
+def armed_command(t_ms: int, pwm: list[int]) -> bytes:
+    link = TopsideLink()
+    return link.encode_heartbeat(TopsideHeartbeat(True)) + link.encode_command(
+        ThrusterCommand(t_ms, tuple(pwm))
+    )
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+def test_paper_reference_through_the_c_firmware_matches_pure_sitl() -> None:
+    """The service flies paper-reference through rovfw-host on a pty, with the plant behind it
+    (autopilot-sitl --hil --firmware-exec); depth and yaw RMSE within 10 % of the pure SITL."""
+    exe = host_firmware()
+    config = load_vehicle("leonard")
+    scenario = get_scenario("paper-reference")
+    rmse: dict[str, dict[str, float]] = {}
+    for name, extra in (
+        ("sitl", ()),
+        ("c firmware", ("--hil", "udpin:127.0.0.1:0", "--firmware-exec", str(exe))),
+    ):
+        run = SimRun(
+            vehicle_path=config.path, seed=1, lockstep=True, scenario=scenario, extra_sitl_args=extra
+        )
+        result = asyncio.run(fly_sim(run, config))
+        axes = result.vehicle.recorder.result()
+        assert result.sim_s == pytest.approx(scenario.duration_s, abs=0.1), name
+        rmse[name] = {"depth": axes["z"]["rmse"], "yaw": axes["yaw"]["rmse"]}
+    print(f"\npaper-reference RMSE, seed 1: {rmse}")
+    for axis in ("depth", "yaw"):
+        ref = rmse["sitl"][axis]
+        assert rmse["c firmware"][axis] == pytest.approx(ref, rel=0.10), axis
+
+
+# --------------------------------------------------------------------------- fuzzing
+
+
+def _captured_frames() -> list[bytes]:
+    """Real frames of both directions: topside commands and heartbeats, firmware samples."""
+    top = TopsideLink(pwm=PWM)
+    frames = [top.encode_heartbeat(TopsideHeartbeat(a)) for a in (True, False)]
+    rng = np.random.default_rng(5)
+    for k in range(40):
+        frames.append(
+            top.encode_command(ThrusterCommand(50 * k, tuple(int(v) for v in rng.integers(1100, 1900, N))))
+        )
+    emu = FirmwareEmulator(Simulator(PLANT, seed=2), rate_hz=20.0, pwm=PWM, watchdog_s=0.5)
+    health = LinkHealth()
+    framer = MavlinkFramer(health)
+    for _ in range(30):
+        frames += [bytes(m.get_msgbuf()) for m in framer.feed(emu.sample())]
+        emu.step()
+    frames.append(FirmwareLink().encode_heartbeat(FirmwareHeartbeat(True)))
+    other = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
+    frames.append(mavlink.MAVLink_servo_output_raw_message(0, 0, *[1900] * 16).pack(other))
+    return frames
+
+
+def _mavlink1(frame: bytes) -> bytes:
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    mav.WIRE_PROTOCOL_VERSION = "1.0"
+    return mavlink.MAVLink_heartbeat_message(12, 0, 128, 0, 4, 3).pack(mav, force_mavlink1=True)
+
+
+def fuzz_stream(n_frames: int, seed: int) -> bytes:
+    """``n_frames`` frames: real, bit-flipped, truncated, with a changed length or id, signed,
+    MAVLink 1, random bytes (with start bytes sprinkled in), back to back."""
+    rnd = random.Random(seed)
+    real = _captured_frames()
+    out = bytearray()
+    for _ in range(n_frames):
+        f = bytearray(rnd.choice(real))
+        kind = rnd.randrange(8)
+        if kind == 1:
+            for _ in range(rnd.randint(1, 3)):
+                f[rnd.randrange(len(f))] ^= 1 << rnd.randrange(8)
+        elif kind == 2:
+            f = f[: rnd.randrange(1, len(f))]
+        elif kind == 3:
+            f[1] = rnd.randrange(256)
+        elif kind == 4:
+            f[7:10] = bytes(rnd.randrange(256) for _ in range(3))
+        elif kind == 5:
+            f[2] |= 1  # "signed", with 13 random bytes of signature (or not)
+            f += bytes(rnd.randrange(256) for _ in range(rnd.choice((0, 13))))
+        elif kind == 6:
+            f = bytearray(_mavlink1(bytes(f)))
+        elif kind == 7:
+            f = bytearray(rnd.randrange(256) for _ in range(rnd.randrange(1, 60)))
+            for _ in range(rnd.randint(0, 3)):
+                f[rnd.randrange(len(f))] = 0xFD
+        out += f
+    return bytes(out)
+
+
+def test_the_c_parser_survives_fuzzing_under_sanitizers_and_counts_like_the_contract(tmp_path: Path) -> None:
+    harness = build("fuzz", "fuzz/rovfw-fuzz")
+    data = fuzz_stream(FUZZ_FRAMES, seed=11)
+    path = tmp_path / "fuzz.bin"
+    path.write_bytes(data)
+    done = subprocess.run(
+        [str(harness), str(path), "7"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={
+            "ASAN_OPTIONS": "abort_on_error=1:detect_leaks=1",
+            "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
+        },
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "runtime error" not in done.stderr and "Sanitizer" not in done.stderr
+    got = dict(kv.split("=") for kv in done.stdout.split())
+    health = LinkHealth()
+    frames = MavlinkFramer(health).feed(data)
+    print(f"\nfuzz: {FUZZ_FRAMES} frames, {len(data)} bytes, C {got}, Python {len(frames)} frames {health}")
+    assert int(got["frames"]) == len(frames) > FUZZ_FRAMES // 10  # 1 in 8 is left intact
+    assert int(got["crc_errors"]) == health.crc_errors > 0
+    assert int(got["dropped_bytes"]) == health.dropped_bytes > 0
+    assert int(got["ids_sum"]) == sum(m.get_msgId() + m.get_msgbuf()[1] for m in frames)  # id + wire length
+
+
+# --------------------------------------------------------------------------- embedded port
+
+
+def test_the_embedded_port_compiles_with_warnings_as_errors() -> None:
+    if shutil.which("avr-gcc") is None or not Path("/usr/lib/avr/include/avr/io.h").exists():
+        pytest.skip("no AVR cross compiler: apt-get install gcc-avr avr-libc binutils-avr")
+    done = subprocess.run(
+        ["make", "-s", "-C", str(FIRMWARE_DIR), "mega2560", f"PYTHON={sys.executable}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    print("\n" + done.stdout)
+    size = subprocess.run(
+        ["avr-size", str(FIRMWARE_DIR / "build/mega2560/rovfw-mega2560.elf")], capture_output=True, text=True
+    )
+    text, data, bss = (int(v) for v in size.stdout.splitlines()[1].split()[:3])
+    assert text + data < 256 * 1024 and data + bss < 8 * 1024  # ATmega2560: 256 KB flash, 8 KB RAM
+
+
+# --------------------------------------------------------------------------- autopilot-sitl --hil
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--link", "serial:/tmp/x", "--firmware-exec", "/bin/true"], "--firmware-exec needs --hil"),
+        (["--link", "udpin:127.0.0.1:0", "--hil", "udpin:127.0.0.1:0"], "--link: with --hil"),
+        (["--link", "serial:/tmp/x", "--hil", "tcp:1.2.3.4:5"], "--hil: expected udpin:HOST:PORT"),
+    ],
+)
+def test_hil_arguments_are_checked(args: list[str], message: str) -> None:
+    done = subprocess.run([sys.executable, "-m", "sitl", *args], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+
+
+def test_struct_sizes_match_the_c_side() -> None:
+    assert (REQUEST.size, REPLY.size) == (48, 144)
+    assert struct.calcsize("<16d") == 128
