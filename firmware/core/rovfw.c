@@ -3,7 +3,7 @@
  *
  * Mirrors sitl/firmware.py (FirmwareEmulator) and firmware_bridge/link.py (MavlinkFramer,
  * FirmwareLink) rule for rule, so that one contract suite (tests/test_contract.py) runs
- * against both. Rounding is rint() (round half to even), as Python's round().
+ * against both. Rounding is half to even, as Python's round().
  */
 #include "rovfw.h"
 
@@ -272,6 +272,21 @@ bool rovfw_update_outputs(rovfw_t *fw, uint32_t now_ms, bool lockstep)
 
 /* ------------------------------------------------------------------ encoding */
 
+/* Round half to even, as Python's round() (and rint() in the default rounding mode, which
+ * avr-libc lacks); exact for |x| < 2^52, the identity beyond. */
+static double round_even(double x)
+{
+    double f = floor(x);
+    double d = x - f;
+    if (d > 0.5) {
+        return f + 1.0;
+    }
+    if (d < 0.5) {
+        return f;
+    }
+    return fmod(f, 2.0) == 0.0 ? f : f + 1.0;
+}
+
 /* Round half to even and saturate into int16; non-finite → 0 (never NaN in a frame). */
 static int16_t i16(double x)
 {
@@ -279,7 +294,7 @@ static int16_t i16(double x)
     if (!isfinite(x)) {
         return 0;
     }
-    r = rint(x);
+    r = round_even(x);
     if (r < -32768.0) {
         return (int16_t)-32768;
     }
@@ -317,7 +332,7 @@ size_t rovfw_telemetry(rovfw_t *fw, const rovfw_power_t *p, uint8_t *out, size_t
     int16_t current_ca = -1;
     uint32_t health_ext = p->leak ? 0u : (uint32_t)MAV_SYS_STATUS_SENSOR_LEAK;
     if (isfinite(p->voltage_v)) {
-        double mv = rint(p->voltage_v * 1000.0);
+        double mv = round_even(p->voltage_v * 1000.0);
         volt_mv = mv < 0.0 ? 0u : (mv > 65535.0 ? 0xFFFFu : (uint16_t)mv);
     }
     if (isfinite(p->current_a)) {
