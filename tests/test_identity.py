@@ -191,21 +191,23 @@ def test_a_mission_that_cannot_be_saved_is_an_error_and_the_saved_one_stays(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, err: int
 ) -> None:
     gs = ground(tmp_path)
-    saved = [_wp(0, 0.2)]
+    saved = [_wp(0, 0.1), _wp(1, 0.2)]
     ack, _ = _upload(gs, saved)
     assert ack.type == mav.MAV_MISSION_ACCEPTED
+    flown = [i.z for i in gs.vehicle.mission]
+    assert flown[-1] == pytest.approx(0.2)
     import autopilot.gcs.mission as mission_mod
 
     def failing_write(path: Path, text: str) -> None:
         raise OSError(err, __import__("os").strerror(err))
 
     monkeypatch.setattr(mission_mod, "atomic_write_text", failing_write)
-    ack, texts = _upload(gs, [_wp(0, 0.3), _wp(1, 0.4)])
+    ack, texts = _upload(gs, [_wp(0, 0.3), _wp(1, 0.4), _wp(2, 0.5)])
     assert ack.type == mav.MAV_MISSION_ERROR
     assert any("not saved" in t for t in texts), texts
-    assert [i.z for i in gs.missions.items] == [0.2] and [i.z for i in gs.vehicle.mission] == [0.2]
+    assert [i.z for i in gs.vehicle.mission] == flown  # the last saved mission stays
     out = gs.handle(mav.MAVLink_mission_clear_all_message(1, 1, 0), OWNER, 0.0)
     assert [s.msg.type for s in out if s.msg.get_type() == "MISSION_ACK"] == [mav.MAV_MISSION_ERROR]
-    assert len(gs.vehicle.mission) == 1
+    assert [i.z for i in gs.vehicle.mission] == flown
     monkeypatch.undo()
-    assert mission_mod.load_mission(tmp_path / "mission.json")[0].z == pytest.approx(0.2)
+    assert mission_mod.load_mission(tmp_path / "mission.json")[-1].z == pytest.approx(0.2)

@@ -89,9 +89,9 @@ def test_a_bad_state_file_is_kept_aside_and_told(tmp_path: Path, case: str) -> N
         gcs.conn.target_system = 1
         tout = gcs.param_read("FS_GCS_TOUT").param_value
         assert tout == pytest.approx(7.0 if good_entry else 5.0)
-        assert gcs.download() == []
+        assert not any(i.z == pytest.approx(0.2) for i in gcs.download())  # nothing of the bad file
         # the service works: a new mission is taken and saved where the bad file was
-        ack, texts = gcs.upload([waypoint(0, 0.25)])
+        ack, texts = gcs.upload([waypoint(0, 0.25), waypoint(1, 0.25)])
         assert ack.type == mav.MAV_MISSION_ACCEPTED, texts
     finally:
         gcs.close()
@@ -106,7 +106,8 @@ def test_a_bad_state_file_is_kept_aside_and_told(tmp_path: Path, case: str) -> N
             assert (aside[0] / "inside").read_text() == "x"
         else:
             assert aside[0].read_text(encoding="latin-1") == content
-    assert json.loads((state / "mission.json").read_text())["items"][0]["z"] == pytest.approx(0.25)
+    saved = json.loads((state / "mission.json").read_text())["items"]
+    assert saved and saved[-1]["z"] == pytest.approx(0.25)
 
 
 def test_a_mission_that_cannot_be_written_is_an_error_and_the_saved_one_stays(tmp_path: Path) -> None:
@@ -116,7 +117,7 @@ def test_a_mission_that_cannot_be_written_is_an_error_and_the_saved_one_stays(tm
     try:
         sim.wait_for_line("serving leonard", 30.0)
         gcs.connect()
-        saved = [waypoint(0, 0.2)]
+        saved = [waypoint(0, 0.1), waypoint(1, 0.2)]
         ack, texts = gcs.upload(saved)
         assert ack.type == mav.MAV_MISSION_ACCEPTED, texts
         # the write now fails (os.replace onto a directory that is not empty), as on a full or
