@@ -20,12 +20,15 @@ import asyncio
 import contextlib
 import logging
 import math
+import os
 import signal
 import struct
 import sys
 import time
+import tty
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -207,10 +210,12 @@ def firmware_command(
     pwm: PwmRange,
     system_id: int = 1,
 ) -> list[str]:
-    """The ``rovfw-host`` command line for a plant on udp:127.0.0.1:``plant_port``."""
+    """The ``rovfw-host`` command line for a plant on udp:127.0.0.1:``plant_port``; the tether
+    is a path, or an int: a file descriptor the firmware inherits."""
+    tether = ["--serial-fd", str(serial_path)] if isinstance(serial_path, int) else ["--serial", serial_path]
     return [
         executable,
-        "--serial", serial_path,
+        *tether,
         "--plant", f"udp:127.0.0.1:{plant_port}",
         "--outputs", str(outputs),
         "--rate-hz", repr(float(rate_hz)),
@@ -253,6 +258,7 @@ async def run_hil(
     on_period: Callable[[np.ndarray, bool], None] | None = None,
     on_ready: Callable[[int], None] | None = None,
     firmware: Callable[[int], Sequence[str]] | None = None,
+    firmware_fds: Sequence[int] = (),
     clock: Callable[[], float] = time.monotonic,
 ) -> HilStats:
     """Serve the plant on udp ``host:port`` until the firmware says bye (or exits), the
@@ -274,7 +280,9 @@ async def run_hil(
         if on_ready is not None:
             on_ready(bound)
         if firmware is not None:
-            proc = await asyncio.create_subprocess_exec(*firmware(bound), stdin=asyncio.subprocess.DEVNULL)
+            proc = await asyncio.create_subprocess_exec(
+                *firmware(bound), stdin=asyncio.subprocess.DEVNULL, pass_fds=tuple(firmware_fds)
+            )
             waits.append(asyncio.ensure_future(proc.wait()))
         waits.append(asyncio.ensure_future(done.wait()))
         if stop is not None:
@@ -338,16 +346,27 @@ async def run_hil_cli(
     except ValueError as exc:
         print(f"{prog}: error: --hil: {exc}", file=sys.stderr)
         return 2
-    if spec.kind != "serial" or spec.path is None:
+    if spec.kind not in ("serial", "pty") or spec.path is None:
         print(
             f"{prog}: error: --link: with --hil, the firmware's serial device or pty path "
-            f"(serial:PATH), got {args.link!r}",
+            f"(serial:PATH), or pty:PATH with --firmware-exec, got {args.link!r}",
             file=sys.stderr,
         )
         return 2
     plant = vehicle.plant
-    serial_path: str = spec.path
     exe = args.firmware_exec
+    serial_path: str | int = spec.path
+    pty_link = None
+    if spec.kind == "pty":
+        if exe is None:
+            print(f"{prog}: error: --link pty:PATH with --hil needs --firmware-exec", file=sys.stderr)
+            return 2
+        try:
+            pty_link = _PtyLink(spec.path)
+        except OSError as exc:
+            print(f"{prog}: error: cannot open the link: {exc}", file=sys.stderr)
+            return 1
+        serial_path = pty_link.master  # the firmware inherits the master; the peer opens PATH
 
     def firmware(bound: int) -> list[str]:
         assert exe is not None
@@ -361,6 +380,8 @@ async def run_hil_cli(
             pwm=plant.thrusters.pwm,
             system_id=system_id,
         )
+
+    link_name = spec.path if pty_link is None else f"{spec.path} ({pty_link.slave_path})"
 
     def ready(bound: int) -> None:
         how = (
@@ -381,7 +402,7 @@ async def run_hil_cli(
             )
         )
         print(
-            f"{prog}: plant on udp:{host}:{bound} for the firmware on {serial_path}, seed {args.seed}, "
+            f"{prog}: plant on udp:{host}:{bound} for the firmware on {link_name}, seed {args.seed}, "
             f"vehicle {vehicle.name}, {rate_hz:g} Hz, watchdog {watchdog_s:g} s; {how}",
             file=sys.stderr,
             flush=True,
@@ -416,11 +437,14 @@ async def run_hil_cli(
                 on_sample=on_sample,
                 on_ready=ready,
                 firmware=firmware if exe else None,
+                firmware_fds=() if pty_link is None else (pty_link.master,),
             )
         except OSError as exc:
             print(f"{prog}: error: --hil: {exc}", file=sys.stderr)
             return 1
     finally:
+        if pty_link is not None:
+            pty_link.close()
         if fh is not None:
             fh.close()
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -436,3 +460,34 @@ async def run_hil_cli(
         print(f"{prog}: error: the firmware exited with {rc}", file=sys.stderr)
         return 1
     return 0
+
+
+class _PtyLink:
+    """``pty:PATH`` for a firmware: a raw pty pair whose slave is symlinked at PATH for the
+    topside; the master goes to the firmware process. The slave stays open here, so the
+    firmware never reads a hang-up while no topside is there (nor between two)."""
+
+    def __init__(self, path: str) -> None:
+        link = Path(path)
+        if link.is_symlink():
+            link.unlink()  # left by an earlier run
+        elif link.exists():
+            raise FileExistsError(f"pty: {link} exists and is not a symlink; refusing to replace it")
+        self.master, self._slave = os.openpty()
+        tty.setraw(self.master)
+        tty.setraw(self._slave)
+        self.slave_path = os.ttyname(self._slave)
+        self._link = link
+        try:
+            link.symlink_to(self.slave_path)
+        except OSError:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        with contextlib.suppress(OSError):
+            if self._link.is_symlink() and os.readlink(self._link) == self.slave_path:
+                self._link.unlink()

@@ -21,6 +21,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.config import load_vehicle
+from autopilot.flight import scenario_mission
+from autopilot.gcs.mission_files import format_wpl
 from autopilot.sim import SimRun, fly_sim
 from firmware_bridge.link import FirmwareLink, LinkHealth, MavlinkFramer, TopsideLink
 from firmware_bridge.messages import FirmwareHeartbeat, ImuSample, ThrusterCommand, TopsideHeartbeat
@@ -112,6 +114,59 @@ def test_paper_reference_through_the_c_firmware_matches_pure_sitl() -> None:
     for axis in ("depth", "yaw"):
         ref = rmse["sitl"][axis]
         assert rmse["c firmware"][axis] == pytest.approx(ref, rel=0.10), axis
+
+
+def _run_rmse(tmp_path: Path, name: str, hil: tuple[str, ...]) -> dict[str, float]:
+    """``autopilot-sitl --link pty:PATH`` (emulated, or the plant behind the C firmware) and
+    ``autopilot run`` on PATH flying paper-reference's mission; the RMSE lines ``run`` prints."""
+    link = tmp_path / f"tty-{name}"
+    mission = tmp_path / "paper-reference.txt"
+    mission.write_text(format_wpl(scenario_mission(get_scenario("paper-reference"))))
+    sitl_args = ["--link", f"pty:{link}", "--pace", "lockstep", "--scenario", "paper-reference", *hil]
+    sitl = subprocess.Popen(
+        [sys.executable, "-m", "sitl", *sitl_args],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert sitl.stderr is not None
+        banner = sitl.stderr.readline()  # printed once the pty exists: the event we wait on
+        assert str(link) in banner and link.is_symlink(), banner
+        run = subprocess.run(
+            [
+                sys.executable, "-m", "autopilot.cli", "run", "--config", "configs/leonard.yaml",
+                "--link", f"serial:{link}:115200", "--mission", str(mission), "--arm", "--exit-when-done",
+                "--state-dir", str(tmp_path / f"state-{name}"), "--no-tlog",
+            ],
+            capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        assert "mission finished, items reached [0, 1]" in run.stdout
+    finally:
+        sitl.terminate()
+        _, err = sitl.communicate(timeout=30)
+    assert sitl.returncode == 0, err
+    if hil:
+        assert "rovfw-host: stopped:" in err and " 0 lockstep timeouts, 0 CRC errors, 0 dropped bytes" in err
+    rows = {
+        line.split()[0]: float(line.split()[1])
+        for line in run.stdout.splitlines()
+        if line[:4] in ("z   ", "yaw ")
+    }
+    return {"depth": rows["z"], "yaw": rows["yaw"]}
+
+
+def test_autopilot_run_flies_paper_reference_through_the_c_firmware(tmp_path: Path) -> None:
+    """The real ``autopilot run`` on a pty whose other end is rovfw-host, with the plant behind
+    it: depth and yaw RMSE within 10 % of the same run against the emulated firmware."""
+    exe = host_firmware()
+    hil = ("--hil", "udpin:127.0.0.1:0", "--firmware-exec", str(exe))
+    rmse = {name: _run_rmse(tmp_path, name, args) for name, args in (("sitl", ()), ("c", hil))}
+    print(f"\nautopilot run, paper-reference mission, seed 1: {rmse}")
+    for axis in ("depth", "yaw"):
+        assert rmse["c"][axis] == pytest.approx(rmse["sitl"][axis], rel=0.10), axis
 
 
 # --------------------------------------------------------------------------- fuzzing
@@ -231,6 +286,7 @@ def test_the_embedded_port_compiles_with_warnings_as_errors() -> None:
     [
         (["--link", "serial:/tmp/x", "--firmware-exec", "/bin/true"], "--firmware-exec needs --hil"),
         (["--link", "udpin:127.0.0.1:0", "--hil", "udpin:127.0.0.1:0"], "--link: with --hil"),
+        (["--link", "pty:/tmp/x", "--hil", "udpin:127.0.0.1:0"], "pty:PATH with --hil needs --firmware-exec"),
         (["--link", "serial:/tmp/x", "--hil", "tcp:1.2.3.4:5"], "--hil: expected udpin:HOST:PORT"),
     ],
 )

@@ -1,8 +1,10 @@
 /*
  * rovfw-host: the C firmware on a POSIX host, for firmware-in-the-loop (docs/firmware.md).
  *
- * The tether is a serial device or pty (--serial PATH). The sensors and ESCs are the Python
- * plant (autopilot-sitl --hil, sitl/hil.py) over UDP on loopback, in lockstep with the
+ * The tether is a serial device or pty (--serial PATH), or an inherited tty fd (--serial-fd
+ * FD, the master of a pty the plant made for autopilot-sitl --link pty:PATH). The sensors
+ * and ESCs are the Python plant (autopilot-sitl --hil, sitl/hil.py) over UDP on loopback, in
+ * lockstep with the
  * firmware's sample clock, as ArduPilot's JSON SITL: the firmware sends the PWM for period
  * k-1 → k and asks for sample k; the plant advances exactly one period with that PWM and
  * answers with the readings of sample k. Datagrams are fixed little-endian structs:
@@ -286,7 +288,7 @@ static int open_plant(const char *url)
 
 static void usage(void)
 {
-    fprintf(stderr, "usage: rovfw-host --serial PATH --plant udp:127.0.0.1:PORT [--outputs N] "
+    fprintf(stderr, "usage: rovfw-host --serial PATH|--serial-fd FD --plant udp:127.0.0.1:PORT [--outputs N] "
                     "[--rate-hz HZ] [--watchdog-s S] [--system-id ID] [--pwm MIN,NEUTRAL,MAX]\n");
 }
 
@@ -304,7 +306,7 @@ static bool parse_num(const char *s, double lo, double hi, double *out)
 int main(int argc, char **argv)
 {
     const char *serial = NULL, *plant = NULL;
-    double outputs = 6, rate_hz = 20.0, watchdog_s = 0.5, sysid = 1;
+    double outputs = 6, rate_hz = 20.0, watchdog_s = 0.5, sysid = 1, serial_fd = -1;
     unsigned pmin = 1100, pneu = 1500, pmax = 1900;
     rovfw_config_t cfg;
     static rovfw_t fw; /* static: no large object on the stack */
@@ -324,6 +326,8 @@ int main(int argc, char **argv)
         bool ok = v != NULL;
         if (ok && strcmp(a, "--serial") == 0) {
             serial = v;
+        } else if (ok && strcmp(a, "--serial-fd") == 0) {
+            ok = parse_num(v, 0, 65535, &serial_fd);
         } else if (ok && strcmp(a, "--plant") == 0) {
             plant = v;
         } else if (ok && strcmp(a, "--outputs") == 0) {
@@ -346,7 +350,7 @@ int main(int argc, char **argv)
         }
         ++i;
     }
-    if (serial == NULL || plant == NULL) {
+    if ((serial == NULL && serial_fd < 0) || plant == NULL) {
         usage();
         return 2;
     }
@@ -383,7 +387,16 @@ int main(int argc, char **argv)
         perror("rovfw-host: plant socket");
         return 1;
     }
-    h.serial_fd = open_serial(serial);
+    if (serial == NULL) { /* an inherited tty fd, e.g. the master of the plant's pty */
+        h.serial_fd = (int)serial_fd;
+        serial = "an inherited fd";
+        if (fcntl(h.serial_fd, F_SETFL, fcntl(h.serial_fd, F_GETFL) | O_NONBLOCK) != 0) {
+            fprintf(stderr, "rovfw-host: --serial-fd %d: %s\n", h.serial_fd, strerror(errno));
+            return 1;
+        }
+    } else {
+        h.serial_fd = open_serial(serial);
+    }
     if (h.serial_fd < 0) {
         fprintf(stderr, "rovfw-host: cannot open %s: %s\n", serial, strerror(errno));
         return 1;
