@@ -277,3 +277,45 @@ def test_run_warns_loudly_when_an_exposed_link_is_unsigned(tmp_path: Path, signe
     out = run.output()
     assert ("WARNING: UNSIGNED ground-station link(s) udpin:0.0.0.0:0" in out) != signed, out
     assert "Traceback" not in out
+
+
+def test_a_rotated_key_and_the_replay_state_survive_a_restart(tmp_path: Path) -> None:
+    """SETUP_SIGNING from the authenticated owner rotates the key, written back to the key file;
+    after a restart the new key is the key, and a frame accepted before the restart is a replay."""
+    key_path = key_file(tmp_path)
+    new_key = passphrase_to_key("rotated-passphrase")
+    state = tmp_path / "state"
+    port = free_udp_port()
+    arm = mav.MAVLink_command_long_message(
+        VEHICLE_SYSTEM, VEHICLE_COMPONENT, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
+    )  # a disarm: harmless to accept, harmless to replay
+    sim = SimService(state, port, "--signing-key", str(key_path))
+    owner = signed_station(port, KEY)
+    try:
+        sim.wait_for_line("serving leonard", 30.0)
+        owner.connect()
+        owner.mav.send(mav.MAVLink_setup_signing_message(VEHICLE_SYSTEM, VEHICLE_COMPONENT, list(new_key), 0))
+        owner.mav.signing.secret_key = new_key  # as MAVProxy's `signing setup` does: the answer is signed
+        assert "Signing key changed" in texts_of(owner.collect("STATUSTEXT", lambda m: "Signing" in m.text))
+        kept = arm.pack(owner.mav)  # signed with the new key, accepted, kept for later
+        owner.conn.write(kept)
+        assert owner.wait_for("COMMAND_ACK", lambda m: m.command == 400).result == mav.MAV_RESULT_ACCEPTED
+    finally:
+        assert sim.stop() == 0
+    assert key_path.read_bytes() == new_key and stat_mode(key_path) == 0o600
+    assert (state / "signing.json").is_file()
+
+    sim = SimService(state, port, "--signing-key", str(key_path))
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sim.wait_for_line("serving leonard", 30.0)
+        owner.wait_for("HEARTBEAT", timeout_s=30.0)  # the new key verifies the vehicle's frames
+        raw.sendto(kept, ("127.0.0.1", port))
+        got = owner.fence()
+        assert not any(m.get_type() == "COMMAND_ACK" for m in got)
+    finally:
+        owner.close()
+        raw.close()
+        assert sim.stop() == 0
+    counts = summary(sim)
+    assert counts["replayed"] == 1 and counts["bad_signature"] == 0, counts
