@@ -2,7 +2,8 @@
 
 The key is the SHA-256 of a random passphrase, because that is how MAVProxy (``signing setup
 PASSPHRASE`` / ``signing key PASSPHRASE``, ``mavproxy_signing.passphrase_to_key``) and
-QGroundControl 4.4 (its MAVLink 2 signing key field) turn what a user types into the 32 bytes.
+QGroundControl's MAVLink 2 signing key setting (per its own unit test; docs/security.md) turn
+what a user types into the 32 bytes.
 The file holds the 32 raw bytes, owner-only (0600); the passphrase is printed once.
 """
 
