@@ -680,7 +680,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_mission(args: argparse.Namespace) -> int:
-    from autopilot.gcs.mission_client import mavutil_connection, run_download, run_upload
+    from autopilot.gcs.mission_client import mavutil_connection, run_download_with_home, run_upload
     from autopilot.gcs.mission_files import MissionFileError, load_mission_file, save_mission_file
 
     path = Path(args.file)
@@ -719,9 +719,9 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                 return _fail(f"the vehicle refused the mission: {name}")
             print(f"uploaded {len(items)} items from {path}")
         else:
-            got = run_download(conn, args.timeout_s)
-            save_mission_file(path, got)
-            print(f"downloaded {len(got)} items to {path}")
+            home, got = run_download_with_home(conn, args.timeout_s)
+            save_mission_file(path, got, home_item=home)  # the vehicle's home as the home line
+            print(f"downloaded {len(got)} items (and home) to {path}")
     except (RuntimeError, TimeoutError, MissionFileError) as exc:
         return _fail(str(exc))
     except OSError as exc:  # the downloaded mission cannot be written

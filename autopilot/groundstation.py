@@ -34,6 +34,7 @@ from autopilot.gcs.commands import (
     vehicle_capabilities,
 )
 from autopilot.gcs.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor, FailsafeParams
+from autopilot.gcs.home import Home, HomeTracker, flown_seq, wire_seq
 from autopilot.gcs.identity import GcsGate
 from autopilot.gcs.mission import VehicleLimits, save_mission
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer, SetCurrent
@@ -53,6 +54,8 @@ log = logging.getLogger("autopilot.groundstation")
 
 COMPONENT_ID = mav.MAV_COMP_ID_AUTOPILOT1
 PLAUSIBLE_PRESSURE_PA = (50_000.0, 2_000_000.0)
+HOME_INTERVAL_S = 2.0
+"""HOME_POSITION is streamed at 0.5 Hz once home is known (and sent at once when it changes)."""
 VELOCITY_LOOKAHEAD_S = 2.0
 """A velocity target moves the depth target this far ahead (see ``_velocity_target``)."""
 
@@ -115,8 +118,16 @@ class GroundStation:
             max_depth_m=self._max_depth_m(), has_position=cfg.autopilot.position_source
         )
         sid, cid = self.system_id, COMPONENT_ID
+        self.home = HomeTracker(cfg.autopilot.origin_lat_lon_deg)
+        """home (ArduPilot's seq 0), streamed as HOME_POSITION once known (autopilot.gcs.home)."""
+        self._home_next_s = 0.0
         self.missions = MissionServer(
-            system_id=sid, component_id=cid, limits=self.limits, items=vehicle.mission, persist=self._persist
+            system_id=sid,
+            component_id=cid,
+            limits=self.limits,
+            items=vehicle.mission,
+            persist=self._persist,
+            home=lambda: self.home.home.item() if self.home.home is not None else None,
         )
         self.gate = gate if gate is not None else GcsGate(system_id=sid, component_id=cid)
         """who may change the vehicle, and the per-peer rate limits (docs/security.md)."""
@@ -194,6 +205,11 @@ class GroundStation:
             return self._guided_local(msg, peer)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
             return self._guided_global(msg, peer)
+        if kind == "SET_HOME_POSITION":
+            return self._set_home_position(msg, peer)
+        if kind in ("MISSION_ITEM", "MISSION_ITEM_INT") and int(msg.current) == 2:
+            if self.missions.uploading_peer != peer:
+                return self._guided_item(msg, peer) + self._drain()
         if kind.startswith("MISSION_"):
             out += self.missions.handle(msg, peer, now_s)
             self._mission_events()
@@ -220,6 +236,7 @@ class GroundStation:
             self.pilot_last_s = None
             self.vehicle.clear_pilot_input()
         out += self.telemetry.poll(now_s, self.snapshot())
+        out += self._home_stream(now_s)
         return out + self._drain()
 
     def next_deadline(self) -> float | None:
@@ -229,6 +246,7 @@ class GroundStation:
                 self.missions.next_deadline(),
                 self.params.next_deadline(),
                 self.telemetry.next_deadline(),
+                self._home_next_s if self.home.known else None,
             )
             if d is not None
         ]
@@ -246,8 +264,9 @@ class GroundStation:
         out: list[Send] = []
         for ev in self.vehicle.take_events():
             if isinstance(ev, ItemReached):
-                out.append(Send(mav.MAVLink_mission_item_reached_message(ev.seq)))
-                self._say(f"Reached item #{ev.seq}", mav.MAV_SEVERITY_INFO)
+                seq = wire_seq(ev.seq)  # ArduSub numbers from 1 (home is 0)
+                out.append(Send(mav.MAVLink_mission_item_reached_message(seq)))
+                self._say(f"Reached item #{seq}", mav.MAV_SEVERITY_INFO)
             elif isinstance(ev, CurrentChanged):
                 out.append(Send(self.telemetry.build(mav.MAVLINK_MSG_ID_MISSION_CURRENT, self.snapshot())))
             elif isinstance(ev, MissionFinished):
@@ -507,7 +526,7 @@ class GroundStation:
     def start_mission(self, first: int, last: int) -> MavResult:
         if not self.vehicle.mission:
             return MavResult.FAILED
-        self.vehicle.start_mission(max(0, min(first, len(self.vehicle.mission) - 1)))
+        self.vehicle.start_mission(max(0, min(flown_seq(first), len(self.vehicle.mission) - 1)))
         return MavResult.ACCEPTED
 
     def set_yaw_target(self, target: YawTarget) -> MavResult:
@@ -565,7 +584,8 @@ class GroundStation:
         if msg_id == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
             return [self.telemetry.message_interval(int(params[0]))] if params else None
         if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
-            return []  # no home: the vehicle has no position reference at the surface
+            home = self._home_message()
+            return [home] if home is not None else []  # unknown home: MAV_RESULT_FAILED
         built = self.telemetry.build_all(msg_id, self.snapshot())
         return built or None
 
@@ -630,8 +650,9 @@ class GroundStation:
             sensors_present_ext=mav.MAV_SYS_STATUS_SENSOR_LEAK,
             sensors_enabled_ext=mav.MAV_SYS_STATUS_SENSOR_LEAK,
             sensors_health_ext=0 if leak else mav.MAV_SYS_STATUS_SENSOR_LEAK,
-            mission_seq=v.current_seq(),
-            mission_total=total,
+            mission_seq=wire_seq(v.current_seq()) if total else 0,  # ArduSub's numbering
+            mission_total=total + 1 if total else 0,  # home and the items, as ArduSub counts
+
             mission_state=state,
             sigma=sigma,
             Lambda=lam,
@@ -652,6 +673,73 @@ class GroundStation:
         if h is None or h.samples + h.gaps == 0:
             return 0
         return min(10000, round(10000 * h.gaps / (h.samples + h.gaps)))
+
+    # -- home -----------------------------------------------------------------------------------
+
+    def _home_message(self) -> MAVLinkMessage | None:
+        return self.home.message(self.telemetry_time_usec())
+
+    def telemetry_time_usec(self) -> int:
+        r = self.vehicle.last
+        return round(r.time_s * 1e6) if r is not None else 0
+
+    def _home_stream(self, now_s: float) -> list[Send]:
+        """HOME_POSITION at once when home changes, then every HOME_INTERVAL_S (QGC never asks a
+        Sub for it, docs/telemetry.md)."""
+        if not self.home.known or not (self.home.changed or now_s >= self._home_next_s):
+            return []
+        self.home.changed = False
+        self._home_next_s = now_s + HOME_INTERVAL_S
+        msg = self._home_message()
+        return [Send(msg)] if msg is not None else []
+
+    def set_home(self, location: tuple[float, float, float] | None) -> MavResult:
+        """DO_SET_HOME / SET_HOME_POSITION: (lat°, lon°, alt m AMSL), or None for "here"."""
+        if location is None:
+            est = self.vehicle.last_estimate
+            eta = est.eta if est is not None else (0.0,) * 6
+            here = self.home.current_location(float(eta[0]), float(eta[1]), float(eta[2]))
+            if here is None:
+                self._say("Set home: no position source (no origin)", mav.MAV_SEVERITY_WARNING)
+                return MavResult.FAILED
+            home = here
+        else:
+            home = Home(*location)
+        if not self.home.set(home):
+            self._say("Set home: location out of range", mav.MAV_SEVERITY_WARNING)
+            return MavResult.DENIED
+        self._home_next_s = self._now_s  # send it with the next poll
+        return MavResult.ACCEPTED
+
+    def _set_home_position(self, msg: MAVLinkMessage, peer: Peer) -> list[Send]:
+        if getattr(msg, "target_system", 0) not in (0, self.system_id):
+            return []
+        result = self.set_home((msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0))
+        if result != MavResult.ACCEPTED:
+            return self._drain()
+        return self._home_stream(self._now_s)
+
+    def _guided_item(self, msg: MAVLinkMessage, peer: Peer) -> list[Send]:
+        """QGC's "Go to location" on a Sub: a MISSION_ITEM with current = 2 in GUIDED
+        (MissionManager::writeArduPilotGuidedMissionItem), answered MISSION_ACK."""
+        ack_type = int(getattr(msg, "mission_type", 0))
+        frame = int(msg.frame)
+        reason = None
+        depth = None
+        if frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            depth = -float(msg.z)
+        elif frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT):
+            depth = self.surface_alt_amsl_m() - float(msg.z)
+        elif frame == mav.MAV_FRAME_LOCAL_NED:
+            depth = float(msg.z)
+        else:
+            reason = f"Go to: frame {frame} not supported"
+        if reason is None:
+            refusals = self._guided(Setpoint(depth_m=depth), "Go to")
+            reason = refusals[0].msg.text if refusals else None
+        result = mav.MAV_MISSION_ACCEPTED if reason is None else mav.MAV_MISSION_ERROR
+        ack = Send(mav.MAVLink_mission_ack_message(peer[0], peer[1], result, ack_type), to=peer)
+        return [ack] if reason is None else [_warning(reason), ack]
 
     # -- helpers --------------------------------------------------------------------------------
 

@@ -23,6 +23,7 @@ os.environ["MAVLINK20"] = "1"  # before mavutil is imported: the vehicle speaks 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
+from autopilot.gcs.home import from_wire, wire_mission
 from autopilot.gcs.mission import item_from_msg, item_to_int_msg
 from autopilot.mission_runner import MissionItem
 from tests.helpers import Proc, free_udp_port
@@ -249,7 +250,10 @@ class Station:
     def upload(
         self, items: Sequence[MissionItem], timeout_s: float = TIMEOUT_S, *, send_count: bool = True
     ) -> tuple[Msg, list[str]]:
-        msgs = [item_to_int_msg(i, VEHICLE_SYSTEM, VEHICLE_COMPONENT) for i in items]
+        """Flown items (seq 0..n-1), sent as a GCS for ArduPilot sends them: a blank home at
+        seq 0, then the items at 1..n (``upload_msgs`` sends its messages as they are)."""
+        wire = wire_mission(None, items) if items else ()
+        msgs = [item_to_int_msg(i, VEHICLE_SYSTEM, VEHICLE_COMPONENT) for i in wire]
         return self.upload_msgs(msgs, timeout_s, send_count=send_count)
 
     def clear_mission(self) -> Msg:
@@ -257,6 +261,11 @@ class Station:
         return self.wait_for("MISSION_ACK", lambda m: m.target_system == self.system_id)
 
     def download(self, timeout_s: float = TIMEOUT_S) -> list[MissionItem]:
+        """The flown items (home, seq 0, left out; see ``download_wire``)."""
+        return [from_wire(i) for i in self.download_wire(timeout_s)[1:]]
+
+    def download_wire(self, timeout_s: float = TIMEOUT_S) -> list[MissionItem]:
+        """Every item as the vehicle numbers it: home at seq 0, then the mission."""
         self.mav.mission_request_list_send(VEHICLE_SYSTEM, VEHICLE_COMPONENT, mav.MAV_MISSION_TYPE_MISSION)
         count = self.wait_for("MISSION_COUNT", timeout_s=timeout_s).count
         items: list[MissionItem] = []

@@ -97,7 +97,10 @@ A_MISSION = [waypoint(0, 0.5, hold_s=30.0)]
 R = mav
 COMMAND_CASES = [
     cmd("unknown-command", 31999, (), R.MAV_RESULT_UNSUPPORTED),
-    cmd("do-set-home", R.MAV_CMD_DO_SET_HOME, (1.0,), R.MAV_RESULT_UNSUPPORTED),
+    cmd("do-set-home-here-without-origin", R.MAV_CMD_DO_SET_HOME, (1.0,), R.MAV_RESULT_FAILED,
+        "Set home: no position source (no origin)"),
+    cmd("do-set-home-nowhere", R.MAV_CMD_DO_SET_HOME, (0.0, 0, 0, 0, 0.0, 0.0, 0.0), R.MAV_RESULT_DENIED,
+        "DO_SET_HOME: param5/6 give no location"),
     cmd("arm-nan", R.MAV_CMD_COMPONENT_ARM_DISARM, (math.nan,), R.MAV_RESULT_DENIED,
         "COMPONENT_ARM_DISARM: param1 is not a number"),
     cmd("arm-param1-2", R.MAV_CMD_COMPONENT_ARM_DISARM, (2.0,), R.MAV_RESULT_DENIED,
@@ -118,7 +121,7 @@ COMMAND_CASES = [
     cmd("mission-start-disarmed", R.MAV_CMD_MISSION_START, (0.0, 0.0), R.MAV_RESULT_FAILED,
         "Mission start: arm first", mission=A_MISSION),
     cmd("mission-start-beyond-last", R.MAV_CMD_MISSION_START, (5.0, 0.0), R.MAV_RESULT_DENIED,
-        "MISSION_START: param1 5 beyond 1 items", armed=True, mission=A_MISSION),
+        "MISSION_START: param1 5 beyond item 1", armed=True, mission=A_MISSION),
     cmd("motor-test-armed", R.MAV_CMD_DO_MOTOR_TEST, (1.0, 1.0, 1600.0, 1.0), R.MAV_RESULT_DENIED,
         "Motor test: disarm first", armed=True),
     cmd("motor-number-7", R.MAV_CMD_DO_MOTOR_TEST, (7.0, 1.0, 1600.0, 1.0), R.MAV_RESULT_DENIED,
@@ -249,43 +252,43 @@ MISSION_CASES = [
     pytest.param(
         [waypoint(0, 150.0)],
         mav.MAV_MISSION_INVALID_PARAM7,
-        "Mission: item 0: depth 150.00 m beyond max 100 m",
+        "Mission: item 1: depth 150.00 m beyond max 100 m",
         id="deeper-than-max-depth",
     ),
     pytest.param(
         [waypoint(0, -1.0)],
         mav.MAV_MISSION_INVALID_PARAM7,
-        "Mission: item 0: depth -1.00 m is above the surfac",  # STATUSTEXT holds 50 characters
+        "Mission: item 1: depth -1.00 m is above the surfac",  # STATUSTEXT holds 50 characters
         id="above-the-surface",
     ),
     pytest.param(
         [waypoint(0, math.nan)],
         mav.MAV_MISSION_INVALID_PARAM7,
-        "Mission: item 0: z must be finite",
+        "Mission: item 1: z must be finite",
         id="depth-nan",
     ),
     pytest.param(
         [MissionItem(0, LOCAL, NAV_WP, param1=math.nan, z=0.5)],
         mav.MAV_MISSION_INVALID_PARAM1,
-        "Mission: item 0: param1=nan, expected non-negative",
+        "Mission: item 1: param1=nan, expected non-negative",
         id="hold-nan",
     ),
     pytest.param(
         [MissionItem(0, LOCAL, NAV_WP, param2=math.inf, z=0.5)],
         mav.MAV_MISSION_INVALID_PARAM2,
-        "Mission: item 0: param2=inf, expected finite (non-",
+        "Mission: item 1: param2=inf, expected finite (non-",
         id="radius-inf",
     ),
     pytest.param(
         [MissionItem(0, LOCAL, mav.MAV_CMD_NAV_TAKEOFF, z=0.5)],
         mav.MAV_MISSION_UNSUPPORTED,
-        "Mission: item 0: command 22 not supported",
+        "Mission: item 1: command 22 not supported",
         id="nav-takeoff",
     ),
     pytest.param(
         [MissionItem(0, mav.MAV_FRAME_BODY_FRD, NAV_WP, z=0.5)],
         mav.MAV_MISSION_UNSUPPORTED_FRAME,
-        "Mission: item 0: frame 12 not supported",
+        "Mission: item 1: frame 12 not supported",
         id="frame-body-frd",
     ),
     pytest.param(
@@ -294,13 +297,13 @@ MISSION_CASES = [
             MissionItem(1, mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_JUMP, param1=5.0, param2=1.0),
         ],
         mav.MAV_MISSION_INVALID_PARAM1,
-        "Mission: item 1: param1=5, expected a seq in [0, 2",
+        "Mission: item 2: param1=6, expected a seq in [1, 3",
         id="do-jump-to-missing-item",
     ),
     pytest.param(
         [MissionItem(0, LOCAL, NAV_WP, x=10_000, z=0.5)],
         mav.MAV_MISSION_INVALID_PARAM5_X,
-        "Mission: item 0: x given but no position source",
+        "Mission: item 1: x given but no position source",
         id="local-x-without-position",
     ),
 ]
@@ -324,7 +327,7 @@ def test_max_depth_parameter_bounds_the_next_upload(vehicle: Vehicle) -> None:
     try:
         ack, texts = gcs.upload([waypoint(0, 50.0)])
         assert ack.type == mav.MAV_MISSION_INVALID_PARAM7
-        assert texts == ["Mission: item 0: depth 50.00 m beyond max 10 m"]
+        assert texts == ["Mission: item 1: depth 50.00 m beyond max 10 m"]  # wire seq: home is 0
     finally:
         assert gcs.param_set("MAX_DEPTH", MAX_DEPTH_M).param_value == pytest.approx(MAX_DEPTH_M)
     assert gcs.upload([waypoint(0, 50.0)])[0].type == mav.MAV_MISSION_ACCEPTED

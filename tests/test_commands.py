@@ -225,7 +225,8 @@ START = mavlink.MAV_CMD_MISSION_START
 def test_mission_start(handler: CommandHandler, vehicle: InMemoryVehicle) -> None:
     vehicle.armed, vehicle.mission_count = True, 5
     assert answer(handler, long(START, 0, 0))[0] == MavResult.ACCEPTED
-    assert vehicle.calls == [("start_mission", (0, 4)), ("set_mode", Mode.AUTO)]
+    # ArduPilot numbering: home is 0, the five items are 1..5
+    assert vehicle.calls == [("start_mission", (0, 5)), ("set_mode", Mode.AUTO)]
     assert vehicle.current_mode == Mode.AUTO
     vehicle.calls.clear()
     assert answer(handler, long(START, 1, 3), now_s=10.0)[0] == MavResult.ACCEPTED
@@ -237,9 +238,9 @@ def test_mission_start(handler: CommandHandler, vehicle: InMemoryVehicle) -> Non
     [
         (0, True, (0, 0), MavResult.FAILED, "AUTO needs a mission"),
         (3, False, (0, 0), MavResult.FAILED, "Mission start: arm first"),
-        (3, True, (3, 0), MavResult.DENIED, "MISSION_START: param1 3 beyond 3 items"),
-        (3, True, (2, 1), MavResult.DENIED, "MISSION_START: param2 1 not in 2..2"),
-        (3, True, (0, 7), MavResult.DENIED, "MISSION_START: param2 7 not in 0..2"),
+        (3, True, (4, 0), MavResult.DENIED, "MISSION_START: param1 4 beyond item 3"),
+        (3, True, (2, 1), MavResult.DENIED, "MISSION_START: param2 1 not in 2..3"),
+        (3, True, (0, 7), MavResult.DENIED, "MISSION_START: param2 7 not in 1..3"),
         (3, True, (-1, 0), MavResult.DENIED, "MISSION_START: param1 -1 not in 0..65535"),
         (3, True, (0.5, 0), MavResult.DENIED, "MISSION_START: param1 0.5 not in 0..65535"),
     ],
@@ -565,7 +566,7 @@ def test_retransmission_answered_not_repeated(handler: CommandHandler, vehicle: 
     first = handler.handle(long(START, 0, 0, confirmation=0), GCS, 100.0)
     again = handler.handle(long(START, 0, 0, confirmation=1), GCS, 100.5)
     assert [s.msg.result for s in again] == [s.msg.result for s in first] == [MavResult.ACCEPTED]
-    assert [c for c in vehicle.calls if c[0] == "start_mission"] == [("start_mission", (0, 2))]
+    assert [c for c in vehicle.calls if c[0] == "start_mission"] == [("start_mission", (0, 3))]
     # a new command (confirmation 0), other parameters, or too late: executed again
     handler.handle(long(START, 0, 0, confirmation=0), GCS, 101.0)
     handler.handle(long(START, 1, 0, confirmation=1), GCS, 101.5)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from autopilot.gcs.home import wire_mission
 from autopilot.gcs.mission import item_to_int_msg
 from autopilot.mission_runner import MissionItem
 from tests.gcs_helpers import (
@@ -159,15 +160,15 @@ def test_command_ack_goes_only_to_the_sender(
 def test_concurrent_upload_is_denied_and_the_first_completes(two: Two) -> None:
     first = mission()
     assert two.a.upload([waypoint(0, 2.0)])[0].type == mav.MAV_MISSION_ACCEPTED
-    two.a.mission_count_send(len(first))
+    two.a.mission_count_send(len(first) + 1)  # home at seq 0, then the mission
     request = two.a.wait_for("MISSION_REQUEST_INT", lambda m: m.target_system == two.a.system_id)
     assert request.seq == 0
     # B starts its own upload while A's is running
     two.b.mission_count_send(1)
     denied = two.b.wait_for("MISSION_ACK", lambda m: m.target_system == two.b.system_id)
     assert denied.type == mav.MAV_MISSION_DENIED
-    # A answers the request it already has, then the rest
-    two.a.mav.send(item_to_int_msg(first[0], VEHICLE_SYSTEM, VEHICLE_COMPONENT))
+    # A answers the request it already has (home), then the rest
+    two.a.mav.send(item_to_int_msg(wire_mission(None, first)[0], VEHICLE_SYSTEM, VEHICLE_COMPONENT))
     ack, texts = two.a.upload(first, send_count=False)
     assert ack.type == mav.MAV_MISSION_ACCEPTED, texts
     assert same_items(two.b.download(), first)

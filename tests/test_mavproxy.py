@@ -1,7 +1,8 @@
 """MAVProxy, a real third-party ground station, flies the SITL vehicle.
 
 `autopilot sim --serve` waits disarmed; MAVProxy (headless, lean install) connects over UDP,
-fetches the parameters, loads a QGC WPL mission of five depth/yaw waypoints, sets a RAC gain,
+fetches the parameters, loads a QGC WPL mission of five depth/yaw waypoints (with its home line
+at seq 0, kept as home and never flown, as ArduPilot does), sets a RAC gain,
 arms and switches to AUTO. MAVProxy routes everything it hears to a pymavlink listener
 (`--out`), which checks that every MISSION_ITEM_REACHED arrives in order and where the vehicle
 ends. The service is then restarted and the gain is read back through MAVProxy.
@@ -87,7 +88,7 @@ def test_mavproxy_flies_a_mission_and_keeps_a_gain(tmp_path: Path) -> None:
     try:
         mp = start_mavproxy(port, out_port)
         mp.send(f"wp load {MISSION}")
-        mp.wait_for("Sent all 6 waypoints")
+        mp.wait_for("Sent all 7 waypoints")  # the file's home line at 0, then six items
         mp.wait_for("TYPE_MISSION: ACCEPTED")
         mp.send("param set RAC_Z_GAMMA 450")
         # the vehicle echoes the new value to every ground station (the list streamed earlier too)
@@ -113,7 +114,7 @@ def test_mavproxy_flies_a_mission_and_keeps_a_gain(tmp_path: Path) -> None:
                 done_at = time.monotonic()
             if done_at is not None and time.monotonic() - done_at > 2.0:
                 break
-        assert reached == [0, 1, 2, 4, 5]  # every NAV item, in order (3 is CONDITION_YAW)
+        assert reached == [1, 2, 3, 5, 6]  # every NAV item, ArduSub-numbered (4 is CONDITION_YAW)
         assert done_at is not None
         assert depth_m is not None and abs(depth_m - LAST_DEPTH_M) <= 0.05
     finally:
@@ -130,7 +131,7 @@ def test_mavproxy_flies_a_mission_and_keeps_a_gain(tmp_path: Path) -> None:
         line = mp.wait_for("RAC_Z_GAMMA", 20)
         assert float(line.split()[-1]) == pytest.approx(450.0)
         mp.send("wp list")
-        mp.wait_for("Requesting 6 waypoints", 20)
+        mp.wait_for("Requesting 7 waypoints", 20)  # home and the six
     finally:
         if mp is not None:
             mp.stop()

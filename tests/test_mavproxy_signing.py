@@ -74,7 +74,7 @@ def test_mavproxy_with_signing_setup_flies_the_mission(tmp_path: Path) -> None:
         mp.send("param fetch")  # a fetch sent before the key was set went out unsigned: dropped
         mp.wait_for(f"Received {PARAM_COUNT} parameters", 90)
         mp.send(f"wp load {MISSION}")
-        mp.wait_for("Sent all 6 waypoints", 30)
+        mp.wait_for("Sent all 7 waypoints", 30)  # the home line, then six
         mp.wait_for("TYPE_MISSION: ACCEPTED", 30)
         mp.send("arm throttle")
         mp.wait_for("ARMED", 20)
@@ -97,7 +97,7 @@ def test_mavproxy_with_signing_setup_flies_the_mission(tmp_path: Path) -> None:
                 done_at = time.monotonic()
             if done_at is not None and time.monotonic() - done_at > 2.0:
                 break
-        assert reached == [0, 1, 2, 4, 5]
+        assert reached == [1, 2, 3, 5, 6]  # ArduSub numbering: home is 0
         assert depth_m is not None and abs(depth_m - LAST_DEPTH_M) <= 0.05
     finally:
         mp.stop()

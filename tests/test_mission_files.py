@@ -122,7 +122,7 @@ def test_plan_file_structure() -> None:
     doc = json.loads(format_plan(ITEMS))
     assert doc["fileType"] == "Plan" and doc["version"] == 1
     mission = doc["mission"]
-    assert mission["vehicleType"] == 12 and mission["firmwareType"] == M.MAV_AUTOPILOT_GENERIC
+    assert mission["vehicleType"] == 12 and mission["firmwareType"] == M.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert mission["plannedHomePosition"] == [0.0, 0.0, 0.0]
     first, jump = mission["items"][0], mission["items"][4]
     assert first["type"] == "SimpleItem" and first["doJumpId"] == 1 and first["autoContinue"] is True
@@ -195,8 +195,9 @@ def test_shipped_missions(name: str) -> None:
     loader = mavwp.MAVWPLoader()
     count = loader.load(str(path))
     items = load_mission_file(path)
-    assert count == len(items)  # no home line: MAVProxy's wp load uploads exactly these items
-    for ours, theirs in zip(items, loader.wpoints, strict=True):
+    # a home line at 0 (ArduPilot's convention): MAVProxy's wp load uploads it as home, then these
+    assert count == len(items) + 1 and loader.wpoints[0].seq == 0 and loader.wpoints[0].current == 1
+    for ours, theirs in zip(items, loader.wpoints[1:], strict=True):
         assert (theirs.command, theirs.frame, theirs.z, theirs.param4) == (
             ours.command,
             ours.frame,

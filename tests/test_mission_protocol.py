@@ -1,5 +1,8 @@
 """Mission protocol: MissionServer (vehicle) paired in memory with MissionUploader/Downloader (GCS).
 
+Numbering is ArduPilot's: on the wire seq 0 is home and flown item k is seq k + 1; the clients
+and ``server.items`` use the flown numbering (``autopilot.gcs.home``).
+
 Every message crosses a real MAVLink 2 codec (pack, parse_buffer) so field types, float32
 params and addressing are what a real link would carry. Time is simulated: when nothing is in
 flight the pump jumps to the earliest deadline of either side and polls both.
@@ -16,6 +19,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.base import Send
+from autopilot.gcs.home import to_wire, wire_mission
 from autopilot.gcs.mission import MAX_MISSION_ITEMS, MissionItem, VehicleLimits
 from autopilot.gcs.mission_client import MissionDownloader, MissionUploader, run_download, run_upload
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer, SetCurrent
@@ -158,9 +162,17 @@ def count_msg(n: int, mission_type: int = 0, peer: tuple[int, int] = GCS) -> obj
 
 
 def item_msg(item: MissionItem, peer: tuple[int, int] = GCS) -> object:
+    """A flown item as it crosses the wire (seq + 1)."""
     from autopilot.gcs.mission import item_to_int_msg
 
-    return Wire().carry(item_to_int_msg(item, 1, 1), peer)
+    return Wire().carry(item_to_int_msg(to_wire(item), 1, 1), peer)
+
+
+def home_msg(peer: tuple[int, int] = GCS) -> object:
+    """Seq 0: a blank home item, as a GCS for ArduPilot sends first."""
+    from autopilot.gcs.mission import item_to_int_msg
+
+    return Wire().carry(item_to_int_msg(wire_mission(None, ())[0], 1, 1), peer)
 
 
 # --- happy paths ---------------------------------------------------------------------------------
@@ -175,7 +187,8 @@ def test_upload_happy_path_replaces_mission_and_emits_event() -> None:
     events = server.take_events()
     assert len(events) == 1 and isinstance(events[0], MissionAccepted)
     assert same_items(events[0].items, NEW)
-    assert [m.seq for m in trace.to_gcs if m.get_type() == "MISSION_REQUEST_INT"] == list(range(len(NEW)))
+    # home at 0, then the items at 1..n, as ArduPilot numbers them
+    assert [m.seq for m in trace.to_gcs if m.get_type() == "MISSION_REQUEST_INT"] == list(range(len(NEW) + 1))
     for m in trace.to_gcs:  # every vehicle message is addressed to the uploader, mission_type echoed
         assert (m.target_system, m.target_component, m.mission_type) == (*GCS, 0)
         assert m.get_srcSystem() == 1
@@ -189,7 +202,7 @@ def test_download_happy_path_int() -> None:
     trace = pump(server, client)
     assert client.result == mavlink.MAV_MISSION_ACCEPTED
     assert same_items(client.items, NEW)
-    assert trace.count("MISSION_COUNT") == 1 and trace.count("MISSION_ITEM_INT") == len(NEW)
+    assert trace.count("MISSION_COUNT") == 1 and trace.count("MISSION_ITEM_INT") == len(NEW) + 1  # + home
     assert trace.to_vehicle[-1].get_type() == "MISSION_ACK"  # the client's ACK ends it
     assert server.next_deadline() is None  # and the vehicle drops its download snapshot
     assert server.take_events() == []
@@ -204,17 +217,21 @@ def test_download_empty_mission() -> None:
 
 def test_legacy_float_upload_is_converted_to_int() -> None:
     server = make_server(limits=VehicleLimits(max_depth_m=1.2, has_position=True))
-    assert only(server.handle(count_msg(2), GCS, 0.0), "MISSION_REQUEST_INT").seq == 0
+    assert only(server.handle(count_msg(3), GCS, 0.0), "MISSION_REQUEST_INT").seq == 0
     wire = Wire()
     lat_deg, lon_deg = 43.6118, 3.8771
     legacy = [
         mavlink.MAVLink_mission_item_message(
-            1, 1, 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, WAYPOINT, 0, 1, 2, 0, 0, 0, lat_deg, lon_deg, -0.5
+            1, 1, 0, mavlink.MAV_FRAME_GLOBAL, WAYPOINT, 0, 1, 0, 0, 0, 0, lat_deg, lon_deg, 12.0
+        ),  # home: a map click with an AMSL altitude, kept and never flown
+        mavlink.MAVLink_mission_item_message(
+            1, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, WAYPOINT, 0, 1, 2, 0, 0, 0, lat_deg, lon_deg, -0.5
         ),
-        mavlink.MAVLink_mission_item_message(1, 1, 1, LOCAL, WAYPOINT, 0, 1, 2, 0, 0, 0, 1.5, -2.25, 0.5),
+        mavlink.MAVLink_mission_item_message(1, 1, 2, LOCAL, WAYPOINT, 0, 1, 2, 0, 0, 0, 1.5, -2.25, 0.5),
     ]
-    assert only(server.handle(wire.carry(legacy[0], GCS), GCS, 0.1), "MISSION_REQUEST_INT").seq == 1
-    ack = only(server.handle(wire.carry(legacy[1], GCS), GCS, 0.2), "MISSION_ACK")
+    assert only(server.handle(wire.carry(legacy[0], GCS), GCS, 0.05), "MISSION_REQUEST_INT").seq == 1
+    assert only(server.handle(wire.carry(legacy[1], GCS), GCS, 0.1), "MISSION_REQUEST_INT").seq == 2
+    ack = only(server.handle(wire.carry(legacy[2], GCS), GCS, 0.2), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED
     first, second = server.items
     # MISSION_ITEM carries float32 lat/lon: ~4e-6 deg of resolution at 43°.
@@ -224,8 +241,9 @@ def test_legacy_float_upload_is_converted_to_int() -> None:
 
 def test_legacy_float_upload_with_nan_position_is_refused() -> None:
     server = make_server()
-    server.handle(count_msg(1), GCS, 0.0)
-    bad = mavlink.MAVLink_mission_item_message(1, 1, 0, LOCAL, WAYPOINT, 0, 1, 0, 0, 0, 0, math.nan, 0, 0.5)
+    server.handle(count_msg(2), GCS, 0.0)
+    server.handle(home_msg(), GCS, 0.05)
+    bad = mavlink.MAVLink_mission_item_message(1, 1, 1, LOCAL, WAYPOINT, 0, 1, 0, 0, 0, 0, math.nan, 0, 0.5)
     sends = server.handle(Wire().carry(bad, GCS), GCS, 0.1)
     # the reason comes first, so a client that stops at the ACK has seen it
     assert [x.msg.get_type() for x in sends] == ["STATUSTEXT", "MISSION_ACK"]
@@ -244,7 +262,7 @@ def test_legacy_float_download() -> None:
     )
     server = make_server((item,), VehicleLimits(max_depth_m=1.2, has_position=True))
     wire = Wire()
-    request = wire.carry(mavlink.MAVLink_mission_request_message(1, 1, 0, 0), GCS)
+    request = wire.carry(mavlink.MAVLink_mission_request_message(1, 1, 1, 0), GCS)  # item 0 at seq 1
     msg = only(server.handle(request, GCS, 0.0), "MISSION_ITEM")
     rx = wire.carry(msg, VEHICLE)
     assert rx.x == pytest.approx(43.6118, abs=1e-5) and rx.y == pytest.approx(3.8771, abs=1e-5)
@@ -325,7 +343,7 @@ def test_lost_final_ack_is_repeated_when_the_last_item_comes_again() -> None:
     client = uploader(NEW)
     trace = pump(server, client, to_gcs=drop_first_ack)
     assert lost and client.result == mavlink.MAV_MISSION_ACCEPTED and same_items(server.items, NEW)
-    assert trace.count("MISSION_ITEM_INT", len(NEW) - 1, to_gcs=False) == 2  # the GCS re-sent it
+    assert trace.count("MISSION_ITEM_INT", len(NEW), to_gcs=False) == 2  # the GCS re-sent its last
     assert len(server.take_events()) == 1  # the repeat changes nothing on the vehicle
 
 
@@ -337,16 +355,17 @@ def test_duplicated_messages_do_not_double_count() -> None:
     assert same_items(server.items, NEW)
     assert len(server.take_events()) == 1
     # Re-requests on duplicates are bounded: at most twice the plain number of requests.
-    assert trace.count("MISSION_REQUEST_INT") <= 4 * len(NEW)
+    assert trace.count("MISSION_REQUEST_INT") <= 4 * (len(NEW) + 1)
 
 
 def test_duplicate_item_rerequests_the_next_one() -> None:
     server = make_server()
-    server.handle(count_msg(3), GCS, 0.0)
-    assert only(server.handle(item_msg(NEW[0]), GCS, 0.1), "MISSION_REQUEST_INT").seq == 1
-    assert only(server.handle(item_msg(NEW[0]), GCS, 0.2), "MISSION_REQUEST_INT").seq == 1
+    server.handle(count_msg(4), GCS, 0.0)
+    server.handle(home_msg(), GCS, 0.05)
+    assert only(server.handle(item_msg(NEW[0]), GCS, 0.1), "MISSION_REQUEST_INT").seq == 2
+    assert only(server.handle(item_msg(NEW[0]), GCS, 0.2), "MISSION_REQUEST_INT").seq == 2
     assert server.handle(item_msg(NEW[0]), GCS, 0.3) == []  # once per expected seq, then the timer
-    assert only(server.handle(item_msg(NEW[1]), GCS, 0.4), "MISSION_REQUEST_INT").seq == 2
+    assert only(server.handle(item_msg(NEW[1]), GCS, 0.4), "MISSION_REQUEST_INT").seq == 3
     ack = only(server.handle(item_msg(NEW[2]), GCS, 0.5), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED
     assert same_items(server.items, NEW[:3])
@@ -354,9 +373,10 @@ def test_duplicate_item_rerequests_the_next_one() -> None:
 
 def test_out_of_sequence_item_rerequests_expected_seq() -> None:
     server = make_server()
-    server.handle(count_msg(3), GCS, 0.0)
+    server.handle(count_msg(4), GCS, 0.0)
+    server.handle(home_msg(), GCS, 0.05)
     server.handle(item_msg(NEW[0]), GCS, 0.1)
-    assert only(server.handle(item_msg(NEW[2]), GCS, 0.2), "MISSION_REQUEST_INT").seq == 1
+    assert only(server.handle(item_msg(NEW[2]), GCS, 0.2), "MISSION_REQUEST_INT").seq == 2
     server.handle(item_msg(NEW[1]), GCS, 0.3)
     ack = only(server.handle(item_msg(NEW[2]), GCS, 0.4), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and same_items(server.items, NEW[:3])
@@ -413,11 +433,12 @@ def test_cancel_mid_upload_keeps_old_mission() -> None:
 
 def test_second_uploader_is_denied_while_first_completes() -> None:
     server = make_server()
-    server.handle(count_msg(2), GCS, 0.0)
+    server.handle(count_msg(3), GCS, 0.0)
     denied = only(server.handle(count_msg(4, peer=OTHER_GCS), OTHER_GCS, 0.1), "MISSION_ACK")
     assert denied.type == mavlink.MAV_MISSION_DENIED
     assert (denied.target_system, denied.target_component) == OTHER_GCS
-    assert server.handle(item_msg(NEW[0], OTHER_GCS), OTHER_GCS, 0.2) == []  # not its transfer
+    assert server.handle(home_msg(OTHER_GCS), OTHER_GCS, 0.2) == []  # not its transfer
+    server.handle(home_msg(), GCS, 0.25)
     server.handle(item_msg(NEW[0]), GCS, 0.3)
     ack = only(server.handle(item_msg(NEW[1]), GCS, 0.4), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and same_items(server.items, NEW[:2])
@@ -425,10 +446,12 @@ def test_second_uploader_is_denied_while_first_completes() -> None:
 
 def test_second_count_from_same_peer_restarts_upload() -> None:
     server = make_server()
-    server.handle(count_msg(3), GCS, 0.0)
+    server.handle(count_msg(4), GCS, 0.0)
+    server.handle(home_msg(), GCS, 0.05)
     server.handle(item_msg(NEW[0]), GCS, 0.1)
-    assert only(server.handle(count_msg(2), GCS, 0.2), "MISSION_REQUEST_INT").seq == 0
+    assert only(server.handle(count_msg(3), GCS, 0.2), "MISSION_REQUEST_INT").seq == 0
     other = (wp(0, 0.5, 10.0), wp(1, 0.25, 20.0))
+    server.handle(home_msg(), GCS, 0.25)
     server.handle(item_msg(other[0]), GCS, 0.3)
     ack = only(server.handle(item_msg(other[1]), GCS, 0.4), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and same_items(server.items, other)
@@ -441,7 +464,7 @@ def test_invalid_item_ends_upload_with_its_error_and_statustext() -> None:
     assert client.result == mavlink.MAV_MISSION_INVALID_PARAM7
     assert same_items(server.items, OLD) and server.take_events() == []
     texts = [m.text for m in trace.to_gcs if m.get_type() == "STATUSTEXT"]
-    assert len(texts) == 1 and "item 1" in texts[0] and "depth" in texts[0]
+    assert len(texts) == 1 and "item 2" in texts[0] and "depth" in texts[0]  # its wire seq
 
 
 def test_count_zero_clears() -> None:
@@ -480,7 +503,7 @@ def test_fence_and_rally_answered_cleanly(mission_type: int) -> None:
 
 def test_download_out_of_range_seq_is_invalid_sequence() -> None:
     server = make_server()
-    request = Wire().carry(mavlink.MAVLink_mission_request_int_message(1, 1, len(OLD), 0), GCS)
+    request = Wire().carry(mavlink.MAVLink_mission_request_int_message(1, 1, len(OLD) + 1, 0), GCS)
     ack = only(server.handle(request, GCS, 0.0), "MISSION_ACK")
     assert (
         ack.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and (ack.target_system, ack.target_component) == GCS
@@ -491,10 +514,10 @@ def test_download_serves_a_consistent_snapshot_during_a_new_upload() -> None:
     server = make_server()
     wire = Wire()
     listing = wire.carry(mavlink.MAVLink_mission_request_list_message(1, 1, 0), OTHER_GCS)
-    assert only(server.handle(listing, OTHER_GCS, 0.0), "MISSION_COUNT").count == len(OLD)
+    assert only(server.handle(listing, OTHER_GCS, 0.0), "MISSION_COUNT").count == len(OLD) + 1  # + home
     pump(server, uploader(NEW), now_s=0.1)  # another GCS replaces the mission meanwhile
     assert same_items(server.items, NEW)
-    request = wire.carry(mavlink.MAVLink_mission_request_int_message(1, 1, 1, 0), OTHER_GCS)
+    request = wire.carry(mavlink.MAVLink_mission_request_int_message(1, 1, 2, 0), OTHER_GCS)
     item = only(server.handle(request, OTHER_GCS, 0.2), "MISSION_ITEM_INT")
     assert item.z == OLD[1].z and item.param4 == OLD[1].param4
 
@@ -512,8 +535,12 @@ def test_set_current_valid_and_invalid() -> None:
     wire = Wire()
     sends = server.handle(wire.carry(mavlink.MAVLink_mission_set_current_message(1, 1, 3), GCS), GCS, 0.0)
     current = only(sends, "MISSION_CURRENT")
-    assert (current.seq, current.total) == (3, len(NEW)) and sends[0].to is None  # a status for all
-    assert server.take_events() == [SetCurrent(3)]
+    # wire seq 3 is flown item 2; total counts home, as ArduSub's does
+    assert (current.seq, current.total) == (3, len(NEW) + 1) and sends[0].to is None  # a status for all
+    assert server.take_events() == [SetCurrent(2)]
+    sends = server.handle(wire.carry(mavlink.MAVLink_mission_set_current_message(1, 1, 0), GCS), GCS, 0.05)
+    assert only(sends, "MISSION_CURRENT").seq == 1  # home stands for the first item (ArduPilot)
+    assert server.take_events() == [SetCurrent(0)]
     sends = server.handle(wire.carry(mavlink.MAVLink_mission_set_current_message(1, 1, 99), GCS), GCS, 0.1)
     text = wire.carry(only(sends, "STATUSTEXT"), VEHICLE)
     assert "99" in text.text and sends[0].to == GCS

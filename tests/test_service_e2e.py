@@ -219,7 +219,7 @@ def test_mission_and_parameter_survive_a_restart(tmp_path: Path) -> None:
         assert up.returncode == 0, up.stderr
         with GcsClient(url) as client:
             client.connect()
-            assert _mission_count(client) == 6
+            assert _mission_count(client) == 7  # home at seq 0 and the six items
             assert _read_param(client, "PILOT_SPEED_Z") == pytest.approx(0.25)
             client.send("param_set", VEHICLE_SYSTEM, 1, b"PILOT_SPEED_Z", 0.4, mav.MAV_PARAM_TYPE_REAL32)
             echo = client.wait_for("PARAM_VALUE", lambda m: m.param_id == "PILOT_SPEED_Z", 10.0)
@@ -232,7 +232,7 @@ def test_mission_and_parameter_survive_a_restart(tmp_path: Path) -> None:
     try:
         with GcsClient(url) as client:
             client.connect()
-            assert _mission_count(client) == 6
+            assert _mission_count(client) == 7
             assert _read_param(client, "PILOT_SPEED_Z") == pytest.approx(0.4)
     finally:
         rc = proc.stop()

@@ -151,7 +151,8 @@ class VehicleControl(Protocol):
 
     def set_mode(self, mode: Mode) -> MavResult: ...
     def start_mission(self, first: int, last: int) -> MavResult:
-        """Select the mission items ``first``…``last``; the handler then calls ``set_mode(AUTO)``."""
+        """Select the mission items ``first``…``last`` (wire seqs, home = 0; first 0 = from the
+        start); the handler then calls ``set_mode(AUTO)``."""
         ...
 
     def set_yaw_target(self, target: YawTarget) -> MavResult: ...
@@ -348,6 +349,7 @@ class CommandHandler:
             mavlink.MAV_CMD_REQUEST_MESSAGE: self._request_message,
             mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._autopilot_capabilities,
             mavlink.MAV_CMD_GET_HOME_POSITION: self._get_home_position,
+            mavlink.MAV_CMD_DO_SET_HOME: self._set_home,
             mavlink.MAV_CMD_PREFLIGHT_CALIBRATION: self._preflight_calibration,
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._surface,
             mavlink.MAV_CMD_NAV_LAND: self._surface,
@@ -468,12 +470,13 @@ class CommandHandler:
         if not decision.accepted:
             return _Reply(decision.result, [_text(decision.reason)])
         count = facts.mission_count
-        if first >= count:
-            raise _Denied(f"{cmd.name}: param1 {first} beyond {count} items")
+        # ArduPilot numbering: home is seq 0, the mission is seq 1..count (first 0 = from the start)
+        if first > count:
+            raise _Denied(f"{cmd.name}: param1 {first} beyond item {count}")
         if last == 0:
-            last = count - 1  # 0, 0 (what MAVProxy and QGC send) = the whole mission
-        elif not first <= last < count:
-            raise _Denied(f"{cmd.name}: param2 {last} not in {first}..{count - 1}")
+            last = count  # 0, 0 (what MAVProxy and QGC send) = the whole mission
+        elif not max(first, 1) <= last <= count:
+            raise _Denied(f"{cmd.name}: param2 {last} not in {max(first, 1)}..{count}")
         if not facts.armed:
             # ArduSub starts a mission only when armed
             return _Reply(MavResult.FAILED, [_text("Mission start: arm first")])
@@ -659,6 +662,18 @@ class CommandHandler:
         return self._message_reply(
             self.vehicle.request_message(mavlink.MAVLINK_MSG_ID_HOME_POSITION, params, peer), peer
         )
+
+    def _set_home(self, cmd: _Command, peer: Peer) -> _Reply:
+        """DO_SET_HOME: param1 1 = here, else param5/6 lat/lon and param7 altitude AMSL (m)."""
+        set_home = getattr(self.vehicle, "set_home", None)
+        if set_home is None:
+            return _Reply(MavResult.UNSUPPORTED)
+        if cmd.p(1) == 1.0:
+            return _Reply(_result(set_home(None)))
+        lat, lon = self._reposition_lat_lon(cmd)
+        if lat is None or lon is None:
+            raise _Denied(f"{cmd.name}: param5/6 give no location")
+        return _Reply(_result(set_home((lat, lon, cmd.finite(7)))))
 
 
 # --------------------------------------------------------------------------- in-memory vehicle

@@ -1,7 +1,8 @@
 """Mission items: the stored form of MISSION_ITEM_INT, validation, conversion, persistence.
 
-A mission is a tuple of :class:`MissionItem`, numbered 0..n−1 with no home item at seq 0 (this
-vehicle has no home: item 0 is the first thing it does, as on PX4, not ArduPilot's home slot).
+A mission is a tuple of :class:`MissionItem`, numbered 0..n−1 as it is flown, with no home item.
+On the wire it is numbered as ArduPilot numbers it, home at seq 0 and item k at seq k + 1
+(``autopilot.gcs.home``); ``seq_offset`` makes refusals name the wire seq.
 
 Depth convention (MAVLink frames, earth frame NED, depth positive down):
 
@@ -159,7 +160,7 @@ def depth_of(item: MissionItem) -> float | None:
     return None
 
 
-def _check_param(rule: _P, value: float, item: MissionItem, count: int) -> str | None:
+def _check_param(rule: _P, value: float, item: MissionItem, count: int, seq_offset: int = 0) -> str | None:
     """None if ``value`` satisfies ``rule``, otherwise what was expected."""
     if math.isinf(value):
         return f"finite ({rule.value})"
@@ -178,7 +179,8 @@ def _check_param(rule: _P, value: float, item: MissionItem, count: int) -> str |
             return None if value in (0.0, 1.0) else rule.value
         case _P.JUMP_TARGET:
             ok = value.is_integer() and 0 <= value < count and int(value) != item.seq
-            return None if ok else f"a seq in [0, {count}) other than its own ({item.seq})"
+            lo, hi, own = seq_offset, count + seq_offset, item.seq + seq_offset
+            return None if ok else f"a seq in [{lo}, {hi}) other than its own ({own})"
         case _P.REPEAT:
             return None if value.is_integer() and value >= -1.0 else rule.value
         case _P.SPEED:
@@ -187,9 +189,12 @@ def _check_param(rule: _P, value: float, item: MissionItem, count: int) -> str |
     return rule.value  # pragma: no cover - every rule is matched above
 
 
-def check_item(item: MissionItem, count: int, limits: VehicleLimits) -> tuple[int, str]:
-    """(MAV_MISSION_RESULT, human reason) for one item of a mission of ``count`` items."""
-    where = f"item {item.seq}"
+def check_item(
+    item: MissionItem, count: int, limits: VehicleLimits, seq_offset: int = 0
+) -> tuple[int, str]:
+    """(MAV_MISSION_RESULT, human reason) for one item of a mission of ``count`` items; the
+    reason names the item as ``item.seq + seq_offset`` (its wire seq)."""
+    where = f"item {item.seq + seq_offset}"
     if item.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"{where}: mission type {item.mission_type} (no fence/rally)"
     if not 0 <= item.seq < count:
@@ -206,9 +211,10 @@ def check_item(item: MissionItem, count: int, limits: VehicleLimits) -> tuple[in
         return mavlink.MAV_MISSION_INVALID, f"{where}: autocontinue must be 0 or 1"
     params = (item.param1, item.param2, item.param3, item.param4)
     for n, (rule, value) in enumerate(zip(rules, params, strict=True)):
-        expected = _check_param(rule, float(value), item, count)
+        expected = _check_param(rule, float(value), item, count, seq_offset)
         if expected is not None:
-            return _INVALID_PARAM[n], f"{where}: param{n + 1}={value:g}, expected {expected}"
+            shown = value + seq_offset if rule is _P.JUMP_TARGET else value  # as the sender numbered it
+            return _INVALID_PARAM[n], f"{where}: param{n + 1}={shown:g}, expected {expected}"
     if not positional:
         if math.isinf(item.z):
             return mavlink.MAV_MISSION_INVALID_PARAM7, f"{where}: z must not be infinite"
@@ -248,7 +254,9 @@ def validate_item(item: MissionItem, count: int, limits: VehicleLimits) -> int:
     return check_item(item, count, limits)[0]
 
 
-def validate_mission(items: Sequence[MissionItem], limits: VehicleLimits) -> tuple[int, int | None, str]:
+def validate_mission(
+    items: Sequence[MissionItem], limits: VehicleLimits, seq_offset: int = 0
+) -> tuple[int, int | None, str]:
     """(result, seq of the first bad item or None, human reason for a STATUSTEXT)."""
     if len(items) > MAX_MISSION_ITEMS:
         return mavlink.MAV_MISSION_NO_SPACE, None, f"{len(items)} items, at most {MAX_MISSION_ITEMS}"
@@ -259,7 +267,7 @@ def validate_mission(items: Sequence[MissionItem], limits: VehicleLimits) -> tup
                 item.seq,
                 f"item at position {index} has seq {item.seq}",
             )
-        result, reason = check_item(item, len(items), limits)
+        result, reason = check_item(item, len(items), limits, seq_offset)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             return result, item.seq, reason
     return mavlink.MAV_MISSION_ACCEPTED, None, ""

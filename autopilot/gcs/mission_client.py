@@ -5,6 +5,11 @@
 MAV_MISSION_RESULT) tell how it ended. :func:`run_upload` / :func:`run_download` drive them over a
 pymavlink ``mavutil`` connection for ``autopilot mission upload|download``.
 
+Numbering is ArduPilot's, as the vehicle announces ArduPilot (``autopilot.gcs.home``): the
+uploader sends home at seq 0 (``home``, or a blank home item) and the flown items from seq 1;
+the downloader takes seq 0 as home (:attr:`MissionDownloader.home`) and gives the rest back as
+flown items numbered from 0.
+
 GCS timeouts follow the spec: after every message the client waits ``timeout_s`` for the
 vehicle's answer and re-sends its last message (MISSION_COUNT, the last item, MISSION_REQUEST_LIST
 or the pending MISSION_REQUEST_INT); after ``max_retries`` it sends MISSION_ACK
@@ -21,6 +26,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.base import MAVLinkMessage
+from autopilot.gcs.home import HOME_SEQ, from_wire, wire_mission
 from autopilot.gcs.mission import (
     ItemConversionError,
     MissionItem,
@@ -112,12 +118,14 @@ class _Client:
 
 
 class MissionUploader(_Client):
-    """Upload ``items`` (seq 0..n−1): MISSION_COUNT, then one item per vehicle request, then ACK."""
+    """Upload ``items`` (flown, seq 0..n−1) after ``home``: MISSION_COUNT n+1, then one wire item
+    per vehicle request, then ACK. No items: MISSION_COUNT 0 (clear)."""
 
     def __init__(
         self,
         items: Sequence[MissionItem],
         *,
+        home: MissionItem | None = None,
         target_system: int = 1,
         target_component: int = 1,
         own_system: int | None = None,
@@ -138,7 +146,9 @@ class MissionUploader(_Client):
         for i, item in enumerate(items):
             if item.seq != i:
                 raise ValueError(f"items[{i}] has seq {item.seq}; a mission is numbered 0..n-1")
-        self.items = tuple(items)
+        self.flown = tuple(items)
+        self.items = wire_mission(home, items) if items else ()
+        """what crosses the wire: home at 0, then the flown items."""
 
     def start(self, now_s: float) -> list[MAVLinkMessage]:
         """The first message: MISSION_COUNT."""
@@ -191,8 +201,13 @@ class MissionDownloader(_Client):
 
     @property
     def items(self) -> list[MissionItem]:
-        """The items received so far (all of them once ``result`` is ACCEPTED)."""
-        return list(self._items)
+        """The flown items received so far (all once ``result`` is ACCEPTED), home left out."""
+        return [from_wire(item) for item in self._items if item.seq != HOME_SEQ]
+
+    @property
+    def home(self) -> MissionItem | None:
+        """The vehicle's seq 0 (its home), once received."""
+        return self._items[0] if self._items else None
 
     def start(self, now_s: float) -> list[MAVLinkMessage]:
         """The first message: MISSION_REQUEST_LIST."""
@@ -295,10 +310,15 @@ def run_upload(conn: Any, items: Sequence[MissionItem], timeout_s: float) -> int
 
 def run_download(conn: Any, timeout_s: float) -> list[MissionItem]:
     """Download the mission over a mavutil connection; raise RuntimeError if it does not complete."""
+    return run_download_with_home(conn, timeout_s)[1]
+
+
+def run_download_with_home(conn: Any, timeout_s: float) -> tuple[MissionItem | None, list[MissionItem]]:
+    """(the vehicle's home item, seq 0, or None; the flown items), as :func:`run_download`."""
     downloader = MissionDownloader(**_client_ids(conn))
     _drive(conn, downloader, timeout_s)
     if downloader.result != mavlink.MAV_MISSION_ACCEPTED:
         from autopilot.gcs.mission import result_name
 
         raise RuntimeError(f"mission download failed: {result_name(downloader.result or _CANCELLED)}")
-    return downloader.items
+    return downloader.home, downloader.items

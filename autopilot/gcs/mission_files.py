@@ -4,14 +4,15 @@ Both load into and save from :class:`~autopilot.gcs.mission.MissionItem` (seq 0.
 round trips. Errors raise :class:`MissionFileError` naming the file, the line (WPL) or JSON path
 (.plan), and what was expected.
 
-Home item. WPL files written by QGroundControl and MAVProxy (from ArduPilot) start with a home
-item at seq 0; this vehicle has no home. On load, a first line with seq 0, current 1, frame
-MAV_FRAME_GLOBAL (0) and command NAV_WAYPOINT (16) is taken for home and dropped (the rest are
-renumbered from 0 and DO_JUMP targets shifted down by one). On save, such a home line
-(``0 1 0 16 0 0 0 0 0 0 0 1``) is written first unless ``wpl_home=False`` — but always when the
-mission's own first item looks like home, so that loading gives back exactly what was saved.
-Files meant for MAVProxy's ``wp load`` to this vehicle (which uploads every line verbatim) are
-written without it (``wpl_home=False``, as in ``configs/missions/``).
+Home item. The vehicle announces ArduPilot, so its numbering is ArduPilot's: seq 0 is home
+(``autopilot.gcs.home``). WPL files written by QGroundControl and MAVProxy start with that home
+line. On load, a first line with seq 0, current 1, frame MAV_FRAME_GLOBAL (0) and command
+NAV_WAYPOINT (16) is taken for home and dropped (the rest are renumbered from 0 as they are flown
+and DO_JUMP targets shifted down by one). On save, a home line (``home``, or
+``0 1 0 16 0 0 0 0 0 0 0 1``) is written first unless ``wpl_home=False``. MAVProxy's ``wp load``
+uploads every line as it is, so a file for it needs the home line (``configs/missions/`` have it);
+a file without one would have its first item taken for home and never flown. A ``.plan`` keeps
+home in ``plannedHomePosition``.
 
 x and y are written as float degrees (global frames, 7 decimals) or metres (local frames, 4
 decimals), the MISSION_ITEM_INT integers divided by 1e7 or 1e4, so they parse back exactly.
@@ -42,7 +43,7 @@ from autopilot.gcs.mission import (
 WPL_HEADER = "QGC WPL 110"
 WPL_COLUMNS = "seq current frame command p1 p2 p3 p4 x y z autocontinue"
 PLAN_VEHICLE_TYPE = mavlink.MAV_TYPE_SUBMARINE  # 12
-PLAN_FIRMWARE_TYPE = mavlink.MAV_AUTOPILOT_GENERIC  # 0
+PLAN_FIRMWARE_TYPE = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3: what the vehicle announces
 _HOME = MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT, current=1)
 
 
@@ -107,12 +108,16 @@ def _check_numbering(items: Sequence[MissionItem]) -> None:
 # --- QGC WPL 110 ---------------------------------------------------------------------------------
 
 
-def format_wpl(items: Sequence[MissionItem], *, wpl_home: bool = True) -> str:
-    """The QGC WPL 110 text of ``items`` (see the module docstring for the home line)."""
+def format_wpl(
+    items: Sequence[MissionItem], *, wpl_home: bool = True, home_item: MissionItem | None = None
+) -> str:
+    """The QGC WPL 110 text of ``items`` (see the module docstring for the home line);
+    ``home_item``: the home line's item (a vehicle's seq 0), else a blank home."""
     _check_numbering(items)
     home = wpl_home or (len(items) > 0 and _is_home(items[0]))
     lines = [WPL_HEADER]
-    rows = [_HOME] if home else []
+    first = _HOME if home_item is None else _replace(home_item, seq=0, current=1)
+    rows = [first] if home else []
     offset = 1 if home else 0
     rows += [_replace(_jump_shift(item, offset), seq=item.seq + offset) for item in items]
     for w in rows:
@@ -213,8 +218,16 @@ def _json_number(value: float) -> float | None:
     return None if math.isnan(value) else _shortest(value)
 
 
-def format_plan(items: Sequence[MissionItem]) -> str:
-    """The QGroundControl ``.plan`` JSON of ``items``.
+def _planned_home(item: MissionItem | None) -> list[float]:
+    if item is None or item.frame not in GLOBAL_FRAMES:
+        return [0.0, 0.0, 0.0]
+    z = _json_number(item.z)
+    return [xy_to_float(item.frame, item.x), xy_to_float(item.frame, item.y), z if z is not None else 0.0]
+
+
+def format_plan(items: Sequence[MissionItem], home_item: MissionItem | None = None) -> str:
+    """The QGroundControl ``.plan`` JSON of ``items``; ``home_item`` (global frame, degE7, m)
+    gives ``plannedHomePosition`` [lat°, lon°, alt m], else [0, 0, 0].
 
     doJumpId is seq + 1 (QGC numbers from 1) and a DO_JUMP's param1 names the target's
     doJumpId, as QGC writes it; NaN params are ``null``, as QGC writes them.
@@ -251,7 +264,7 @@ def format_plan(items: Sequence[MissionItem]) -> str:
             "firmwareType": PLAN_FIRMWARE_TYPE,
             "hoverSpeed": 0.5,
             "items": plan_items,
-            "plannedHomePosition": [0.0, 0.0, 0.0],
+            "plannedHomePosition": _planned_home(home_item),
             "vehicleType": PLAN_VEHICLE_TYPE,
             "version": 2,
         },
@@ -362,14 +375,17 @@ def load_mission_file(path: Path) -> list[MissionItem]:
     return parse_plan(text, str(path)) if suffix == ".plan" else parse_wpl(text, str(path))
 
 
-def save_mission_file(path: Path, items: Sequence[MissionItem], *, wpl_home: bool = True) -> None:
-    """Write ``items`` as WPL (``.txt``, ``.waypoints``) or ``.plan`` by extension, atomically."""
+def save_mission_file(
+    path: Path, items: Sequence[MissionItem], *, wpl_home: bool = True, home_item: MissionItem | None = None
+) -> None:
+    """Write ``items`` as WPL (``.txt``, ``.waypoints``) or ``.plan`` by extension, atomically;
+    ``home_item``: the vehicle's home (seq 0), for the home line or ``plannedHomePosition``."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".plan":
-        text = format_plan(items)
+        text = format_plan(items, home_item)
     elif suffix in _WPL_SUFFIXES:
-        text = format_wpl(items, wpl_home=wpl_home)
+        text = format_wpl(items, wpl_home=wpl_home, home_item=home_item)
     else:
         raise MissionFileError(
             f"{path}: unknown mission file type {suffix!r} (expected .txt, .waypoints or .plan)"

@@ -33,6 +33,12 @@ any                        MISSION_SET_CURRENT(s) valid: SetCurrent(s), MISSION_
                                                   invalid: STATUSTEXT → P, nothing changes
 =========================  =====================  ==================================================
 
+Numbering (ArduPilot's, ``autopilot.gcs.home``): every seq above is a wire seq. Seq 0 is home:
+an upload's item 0 is kept as the home item (never flown, only checked to decode) and items
+1..n−1 are the mission, checked and handed on as flown items 0..n−2; an upload of home alone
+clears the mission. A download is home (the vehicle's, or the home item last uploaded while home
+is unknown) at 0, then the mission. MISSION_SET_CURRENT(0) means the first item, as in ArduPilot.
+
 Fence and rally (mission_type 1, 2): this vehicle has none. Reading them gives an empty list
 (MISSION_COUNT 0), writing them is answered MAV_MISSION_UNSUPPORTED, clearing them is ACCEPTED.
 Items from a peer that is not uploading, or with another mission_type, are ignored.
@@ -47,6 +53,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.base import MAVLinkMessage, Peer, Send, statustext
+from autopilot.gcs.home import HOME_SEQ, WIRE_OFFSET, flown_seq, from_wire, wire_mission, wire_seq
 from autopilot.gcs.mission import (
     MAX_MISSION_ITEMS,
     ItemConversionError,
@@ -98,9 +105,12 @@ class _Upload:
     retries: int = 0
     rerequested_seq: int | None = None  # expected seq already re-requested after a stray item
 
+    home: MissionItem | None = None  # wire item 0
+
     @property
     def expected(self) -> int:
-        return len(self.items)
+        """The wire seq wanted next (home first, then the flown items)."""
+        return len(self.items) + (0 if self.home is None else 1)
 
 
 @dataclass(frozen=True)
@@ -133,9 +143,14 @@ class MissionServer:
         item_timeout_s: float = 1.5,
         max_retries: int = 5,
         persist: Callable[[tuple[MissionItem, ...]], str | None] | None = None,
+        home: Callable[[], MissionItem | None] | None = None,
     ) -> None:
         """``persist``: saves a mission before it is accepted; a returned reason means it could
-        not be saved, and the upload (or clear) is refused with MAV_MISSION_ERROR."""
+        not be saved, and the upload (or clear) is refused with MAV_MISSION_ERROR.
+        ``home``: the vehicle's home item for seq 0 of a download, None while home is unknown."""
+        self.home = home
+        self.uploaded_home: MissionItem | None = None
+        """item 0 of the last accepted upload (downloaded back while home is unknown)."""
         self.persist = persist
         self.system_id = system_id
         self.component_id = component_id
@@ -211,6 +226,11 @@ class MissionServer:
         if self._upload is not None:
             deadlines.append(self._upload.deadline_s)
         return min(deadlines, default=None)
+
+    def wire_items(self) -> tuple[MissionItem, ...]:
+        """The mission as a download gives it: home at seq 0, then the flown items from seq 1."""
+        home = self.home() if self.home is not None else None
+        return wire_mission(home if home is not None else self.uploaded_home, self._items)
 
     def take_events(self) -> list[MissionEvent]:
         """Events since the last call, oldest first."""
@@ -309,23 +329,29 @@ class MissionServer:
             item = item_from_msg(msg)
         except ItemConversionError as exc:
             return self._fail(up, exc.result, f"item {msg.seq}: {exc}", now_s, seq=up.expected)
-        result, reason = check_item(item, up.count, self.limits)
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            return self._fail(up, result, reason, now_s, seq=up.expected)
-        up.items.append(item)
+        if item.seq == HOME_SEQ:
+            # ArduPilot stores item 0 as home and never flies it: it only has to decode.
+            up.home = item
+        else:
+            item = from_wire(item)
+            result, reason = check_item(item, up.count - WIRE_OFFSET, self.limits, WIRE_OFFSET)
+            if result != mavlink.MAV_MISSION_ACCEPTED:
+                return self._fail(up, result, reason, now_s, seq=up.expected)
+            up.items.append(item)
         up.retries = 0
         up.rerequested_seq = None
         if up.expected < up.count:
             return [self._request(up, now_s)]
         last_seq = up.count - 1
-        result, _seq, reason = validate_mission(up.items, self.limits)
+        result, _seq, reason = validate_mission(up.items, self.limits, WIRE_OFFSET)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             return self._fail(up, result, reason, now_s, seq=last_seq)
         problem = self._save(tuple(up.items))
         if problem is not None:  # the last saved mission stays the mission
             return self._fail(up, mavlink.MAV_MISSION_ERROR, problem, now_s, seq=last_seq)
         self._items = tuple(up.items)
-        self._events.append(MissionAccepted(self._items))
+        self.uploaded_home = up.home
+        self._events.append(MissionAccepted(self._items) if self._items else MissionCleared())
         return [self._end(up, mavlink.MAV_MISSION_ACCEPTED, now_s, last_seq)]
 
     def _on_ack(self, msg: MAVLinkMessage, peer: Peer, now_s: float) -> list[Send]:
@@ -347,8 +373,9 @@ class MissionServer:
             return [Send(mavlink.MAVLink_mission_count_message(peer[0], peer[1], 0, mission_type), to=peer)]
         if mission_type != _MISSION:
             return [self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
-        self._downloads[peer] = _Download(self._items, now_s + self.download_timeout_s)
-        count = mavlink.MAVLink_mission_count_message(peer[0], peer[1], len(self._items), mission_type)
+        snapshot = self.wire_items()
+        self._downloads[peer] = _Download(snapshot, now_s + self.download_timeout_s)
+        count = mavlink.MAVLink_mission_count_message(peer[0], peer[1], len(snapshot), mission_type)
         return [Send(count, to=peer)]
 
     def _on_request(self, msg: MAVLinkMessage, peer: Peer, now_s: float) -> list[Send]:
@@ -361,7 +388,7 @@ class MissionServer:
                 download.expires_s = now_s + self.download_timeout_s
                 items = download.items
             else:
-                items = self._items  # a request outside a listed download: answer from the mission
+                items = self.wire_items()  # a request outside a listed download: the mission
         if not 0 <= seq < len(items):
             return [self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
         if msg.get_type() == "MISSION_REQUEST_INT":
@@ -378,9 +405,10 @@ class MissionServer:
 
     def _on_set_current(self, msg: MAVLinkMessage, peer: Peer, now_s: float) -> list[Send]:
         seq = int(msg.seq)
-        total = len(self._items)
-        if not 0 <= seq < total:
-            text = f"MISSION_SET_CURRENT {seq}: no such item (mission has {total})"
+        total = len(self._items) + WIRE_OFFSET  # wire items: home and the mission
+        if not self._items or not 0 <= seq < total:
+            text = f"MISSION_SET_CURRENT {seq}: no such item (mission has {total - 1} after home)"
             return [Send(statustext(text, mavlink.MAV_SEVERITY_WARNING), to=peer)]
-        self._events.append(SetCurrent(seq))
-        return [Send(mavlink.MAVLink_mission_current_message(seq, total), to=None)]
+        flown = flown_seq(seq)
+        self._events.append(SetCurrent(flown))
+        return [Send(mavlink.MAVLink_mission_current_message(wire_seq(flown), total), to=None)]
