@@ -34,6 +34,7 @@ from autopilot.gcs.commands import (
     vehicle_capabilities,
 )
 from autopilot.gcs.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor, FailsafeParams
+from autopilot.gcs.ftp import FtpServer
 from autopilot.gcs.home import Home, HomeTracker, flown_seq, wire_seq
 from autopilot.gcs.identity import GcsGate
 from autopilot.gcs.mission import VehicleLimits, save_mission
@@ -137,13 +138,21 @@ class GroundStation:
         self.signing_drops: Callable[[], int] = lambda: 0
         """frames the hub's signing policy dropped (set by the composition root)."""
         self.params = ParamServer(store, system_id=sid, component_id=cid)
+        self.ftp = FtpServer(
+            system_id=sid,
+            component_id=cid,
+            params=lambda: [(n, store.get(n)) for n in store.names()],
+            defaults=lambda: {n: store.spec(n).default for n in store.names()},
+        )
+        """MAVLink FTP: @PARAM/param.pck for QGC and MAVProxy, NAK for the rest (autopilot.gcs.ftp)."""
         self.commands = CommandHandler(
             system_id=sid,
             component_id=cid,
             vehicle=self,
             capabilities=vehicle_capabilities(
                 set_position_target_local_ned=True, set_position_target_global_int=True
-            ),
+            )
+            | mav.MAV_PROTOCOL_CAPABILITY_FTP,
         )
         pwm = cfg.thrusters.pwm
         self.telemetry = TelemetryScheduler(
@@ -205,6 +214,8 @@ class GroundStation:
             return self._guided_local(msg, peer)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
             return self._guided_global(msg, peer)
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            return self.ftp.handle(msg, peer, now_s)
         if kind == "SET_HOME_POSITION":
             return self._set_home_position(msg, peer)
         if kind in ("MISSION_ITEM", "MISSION_ITEM_INT") and int(msg.current) == 2:
