@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from autopilot.config import AXES
 from autopilot.core import StepResult
-from autopilot.gcs.arming import PrearmInputs
+from autopilot.gcs.arming import PrearmInputs, arm_decision
 from autopilot.gcs.base import MAVLinkMessage, Peer, Send, statustext
 from autopilot.gcs.commands import (
     CommandHandler,
@@ -624,6 +624,11 @@ class GroundStation:
         present = _SENSORS | mav.MAV_SYS_STATUS_LOGGING  # persistent state (docs/bad-inputs.md)
         if not self.state_report:
             health |= mav.MAV_SYS_STATUS_LOGGING
+        # QGC's Ready / Not Ready: the same pre-arm checks an arm request runs (ArduPilot sets it
+        # present and enabled always, healthy when they pass)
+        present |= mav.MAV_SYS_STATUS_PREARM_CHECK
+        if arm_decision(self.prearm_inputs(), force=False).accepted:
+            health |= mav.MAV_SYS_STATUS_PREARM_CHECK
         leak = bool(st is not None and st.leak)
         tel = v.core.controller.telemetry() if v.core.controller_name == "rac" else {}
         held = v.core.held_axes
@@ -669,6 +674,8 @@ class GroundStation:
             Lambda=lam,
             heading_deg=math.degrees(eta[5]) % 360.0,
             depth_m=eta[2],
+            lat_lon_deg=self._lat_lon(eta) if est is not None and est.position_valid else None,
+            panel_values={"PilotGain": v.pilot_params.gain},
             firmware_link_drop_rate=self._drop_rate_cpct(),
             errors_count=(
                 self.signing_drops(),
@@ -686,6 +693,10 @@ class GroundStation:
         return min(10000, round(10000 * h.gaps / (h.samples + h.gaps)))
 
     # -- home -----------------------------------------------------------------------------------
+
+    def _lat_lon(self, eta: tuple[float, ...]) -> tuple[float, float] | None:
+        here = self.home.current_location(eta[0], eta[1], eta[2])
+        return None if here is None else (here.lat_deg, here.lon_deg)
 
     def _home_message(self) -> MAVLinkMessage | None:
         return self.home.message(self.telemetry_time_usec())

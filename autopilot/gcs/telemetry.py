@@ -54,12 +54,14 @@ MSG_MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
 MSG_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
 MSG_BATTERY_STATUS = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS
 MSG_NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
+MSG_GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     MSG_HEARTBEAT: 1.0,
     MSG_SYS_STATUS: 1.0,
     MSG_ATTITUDE: 10.0,
     MSG_LOCAL_POSITION_NED: 5.0,
+    MSG_GLOBAL_POSITION_INT: 3.0,
     MSG_VFR_HUD: 4.0,
     MSG_SCALED_PRESSURE: 2.0,
     MSG_SERVO_OUTPUT_RAW: 2.0,
@@ -78,7 +80,7 @@ STREAM_GROUPS: dict[int, tuple[int, ...]] = {
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS, MSG_MISSION_CURRENT),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: (MSG_SERVO_OUTPUT_RAW,),
     mavlink.MAV_DATA_STREAM_RAW_CONTROLLER: (MSG_NAMED_VALUE_FLOAT,),
-    mavlink.MAV_DATA_STREAM_POSITION: (MSG_LOCAL_POSITION_NED,),
+    mavlink.MAV_DATA_STREAM_POSITION: (MSG_LOCAL_POSITION_NED, MSG_GLOBAL_POSITION_INT),
     mavlink.MAV_DATA_STREAM_EXTRA1: (MSG_ATTITUDE,),
     mavlink.MAV_DATA_STREAM_EXTRA2: (MSG_VFR_HUD,),
     mavlink.MAV_DATA_STREAM_EXTRA3: (MSG_SYSTEM_TIME, MSG_BATTERY_STATUS),
@@ -136,6 +138,11 @@ class TelemetrySnapshot:
     load_pct: float = 0.0
     firmware_link_drop_rate: int = 0
     """Frames lost on the firmware link, in c% (0..10000), reported as SYS_STATUS drop_rate_comm."""
+    lat_lon_deg: tuple[float, float] | None = None
+    """WGS84 position from the local origin when a position source is valid; None: 0/0 in
+    GLOBAL_POSITION_INT (QGC still shows the depth from relative_alt)."""
+    panel_values: dict[str, float] = field(default_factory=dict)
+    """NAMED_VALUE_FLOATs the Sub panels of QGC read ("PilotGain", "InputHold", …)."""
     errors_count: tuple[int, int, int, int] = (0, 0, 0, 0)
     """SYS_STATUS errors_count1..4 (docs/security.md): ground-station frames dropped by signing,
     refused by the sysid allow-list, dropped by the per-peer rate limits; 4 is unused."""
@@ -438,6 +445,26 @@ class TelemetryScheduler:
         vx, vy, vz = (_f(_at(snap.eta_dot, i)) for i in (0, 1, 2))
         return mavlink.MAVLink_local_position_ned_message(_u32(snap.time_boot_ms), x, y, z, vx, vy, vz)
 
+    def _global_position_int(self, snap: TelemetrySnapshot) -> MAVLinkMessage | None:
+        """QGC's Sub depth display reads relative_alt (mm, = −depth); alt is AMSL with the
+        surface at 0. lat/lon 0/0 without a position source."""
+        depth = snap.depth_m
+        if not _finite(depth):
+            return None
+        lat = lon = 0
+        if snap.lat_lon_deg is not None and all(_finite(v) for v in snap.lat_lon_deg):
+            lat = _clamp_int(snap.lat_lon_deg[0] * 1e7, -900_000_000, 900_000_000, 0)
+            lon = _clamp_int(snap.lat_lon_deg[1] * 1e7, -1_800_000_000, 1_800_000_000, 0)
+        alt_mm = _clamp_int(-depth * 1000.0, -(2**31), 2**31 - 1, 0)
+        v_cm_s = [_clamp_int(_f(_at(snap.eta_dot, i)) * 100.0, -INT16_MAX, INT16_MAX, 0) for i in range(3)]
+        vx, vy, vz = v_cm_s
+        if not snap.position_valid:
+            vx = vy = 0
+        hdg = _clamp_int(snap.heading_deg * 100.0, 0, 35999, UINT16_MAX)
+        return mavlink.MAVLink_global_position_int_message(
+            _u32(snap.time_boot_ms), lat, lon, alt_mm, alt_mm, vx, vy, vz, hdg
+        )
+
     def _vfr_hud(self, snap: TelemetrySnapshot) -> MAVLinkMessage | None:
         if not (_finite(snap.depth_m) and _finite(snap.heading_deg)):
             return None
@@ -516,6 +543,10 @@ class TelemetryScheduler:
                     continue
                 name = (prefix + axis.upper()).encode("ascii", "replace")[:10]
                 out.append(mavlink.MAVLink_named_value_float_message(t_ms, name, float(value)))  # type: ignore[arg-type]
+        for name, value in sorted(snap.panel_values.items()):
+            if _finite(value):
+                key = name.encode("ascii")[:10]
+                out.append(mavlink.MAVLink_named_value_float_message(t_ms, key, float(value)))
         return out
 
     _builders: ClassVar[
@@ -525,6 +556,7 @@ class TelemetryScheduler:
         MSG_SYS_STATUS: _sys_status,
         MSG_ATTITUDE: _attitude,
         MSG_LOCAL_POSITION_NED: _local_position_ned,
+        MSG_GLOBAL_POSITION_INT: _global_position_int,
         MSG_VFR_HUD: _vfr_hud,
         MSG_SCALED_PRESSURE: _scaled_pressure,
         MSG_SERVO_OUTPUT_RAW: _servo_output_raw,
