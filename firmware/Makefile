@@ -2,6 +2,7 @@
 #
 #   make host       the POSIX port (firmware-in-the-loop with autopilot-sitl --hil)
 #   make fuzz       the framer's fuzz harness, with AddressSanitizer and UBSan
+#   make drivers    the Mega port's sensor drivers on the host, against simulated I2C devices
 #   make mega2560   the Arduino Mega 2560 port (needs gcc-avr and avr-libc); prints its size
 #
 # The MAVLink C headers are generated into $(BUILD)/mavlink by pymavlink's mavgen, from the
@@ -22,7 +23,7 @@ INC := -Icore -isystem $(MAVDIR)
 CORE := core/rovfw.c
 CORE_H := core/rovfw.h core/rovfw_mavlink.h
 
-.PHONY: all host fuzz mega2560 clean
+.PHONY: all host fuzz drivers mega2560 clean
 all: host
 
 $(MAVSTAMP):
@@ -41,6 +42,13 @@ $(BUILD)/fuzz/rovfw-fuzz: $(CORE) $(CORE_H) tools/fuzz_parser.c $(MAVSTAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
 		-fno-omit-frame-pointer $(INC) -o $@ tools/fuzz_parser.c $(CORE) -lm
+
+# the Mega's sensor drivers on the host, against simulated I2C devices (tests/test_firmware_c.py)
+drivers: $(BUILD)/drivers/drivers-host
+$(BUILD)/drivers/drivers-host: tools/drivers_host.c ports/mega2560/ms5803.c ports/mega2560/mpu9250.c $(wildcard ports/mega2560/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -Iports/mega2560 \
+		-o $@ tools/drivers_host.c ports/mega2560/ms5803.c ports/mega2560/mpu9250.c
 
 MEGA_SRC := ports/mega2560/main.c ports/mega2560/hal_mega.c ports/mega2560/ms5803.c \
 	ports/mega2560/mpu9250.c ports/mega2560/twi.c

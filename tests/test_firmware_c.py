@@ -9,6 +9,7 @@ runs against both firmwares.
 from __future__ import annotations
 
 import asyncio
+import math
 import random
 import shutil
 import struct
@@ -276,6 +277,49 @@ def test_the_embedded_port_compiles_with_warnings_as_errors() -> None:
     )
     text, data, bss = (int(v) for v in size.stdout.splitlines()[1].split()[:3])
     assert text + data < 256 * 1024 and data + bss < 8 * 1024  # ATmega2560: 256 KB flash, 8 KB RAM
+
+
+def ms5803_14ba(c: list[int], d1: int, d2: int) -> tuple[float, float]:
+    """The MS5803-14BA datasheet's first and second order compensation (P in 0.1 mbar)."""
+    dT = d2 - (c[5] << 8)
+    temp = 2000 + ((dT * c[6]) >> 23)
+    off = (c[2] << 16) + ((c[4] * dT) >> 7)
+    sens = (c[1] << 15) + ((c[3] * dT) >> 8)
+    d = temp - 2000
+    if temp < 2000:
+        t2, off2, sens2 = (3 * dT * dT) >> 33, (3 * d * d) // 2, (5 * d * d) // 8
+        if temp < -1500:
+            off2 += 7 * (temp + 1500) ** 2
+            sens2 += 4 * (temp + 1500) ** 2
+    else:
+        t2, off2, sens2 = (7 * dT * dT) >> 37, (d * d) // 16, 0
+    p = ((((d1 * (sens - sens2)) >> 21) - (off - off2)) >> 15) * 10.0
+    return p, (temp - t2) / 100.0
+
+
+@pytest.mark.parametrize("d2", [8448000, 8100000, 7300000, 9000000])  # 20 °C, below 20, below -15, above
+def test_mega_sensor_drivers_against_simulated_devices(d2: int) -> None:
+    """The Mega port's MS5803 and MPU-9250 drivers, built for the host (ASan, UBSan) against
+    simulated I2C devices: level at rest reads (0, 0, -g) in FRD, a roll rate on the chip's X
+    is +p, the AK8963's axes land in FRD, and the pressure is the datasheet's compensation."""
+    exe = build("drivers", "drivers/drivers-host")
+    prom = [0, 46546, 42845, 29000, 27000, 33000, 28000]
+    d1 = 4317260
+    done = subprocess.run(
+        [str(exe), *map(str, prom[1:]), str(d1), str(d2)], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    words = done.stdout.split()
+    values = {words[i]: [float(v) for v in words[i + 1 : i + 4]] for i in (0, 4, 8)}
+    assert values["accel"] == pytest.approx([0.0, 0.0, -9.80665], abs=1e-6)
+    assert values["gyro"] == pytest.approx([math.radians(66 / 65.5), 0.0, 0.0], abs=1e-6)
+    assert values["mag"] == pytest.approx([0.3, -0.15, 0.45], abs=1e-6)  # HY, -HX, HZ × 1.5 mG
+    pressure_pa, temperature_c = ms5803_14ba(prom, d1, d2)
+    assert float(words[words.index("pressure") + 1]) == pytest.approx(pressure_pa, abs=1e-3)
+    assert float(words[words.index("temperature") + 1]) == pytest.approx(temperature_c, abs=1e-3)
+    if d2 == 8448000:
+        assert (pressure_pa, temperature_c) == (101300.0, 20.0)
+    assert int(words[-1]) <= 25  # one D1 + D2 cycle: two conversions of 10 ms
 
 
 # --------------------------------------------------------------------------- autopilot-sitl --hil
