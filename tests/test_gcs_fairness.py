@@ -142,6 +142,24 @@ async def test_trusted_frames_are_read_before_a_backlog_of_strangers(hubs: list[
     assert hub.rx_dropped >= 600 - 512  # the strangers' share is bounded
 
 
+async def test_a_flooding_station_with_the_key_delays_another_by_one_message(hubs: list[GcsHub]) -> None:
+    policy = SigningPolicy(KEY, now_unix_s=time.time())
+    hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], signing=policy)
+    owner, codec = await UdpClient.open(), encoder(KEY)
+    await owner_heard(hub, owner, codec)
+    runaway, rcodec = await UdpClient.open(), encoder(KEY, sysid=250)
+    for i in range(1500):  # PARAM_SETs from a station that has the key
+        msg = mavlink.MAVLink_param_set_message(1, 1, b"RAC_Z_GAMMA", 400.0, 9)
+        runaway.send(msg.pack(rcodec), port_of(hub))
+        if i % 50 == 0:
+            await asyncio.sleep(0.002)
+    owner.send(mavlink.MAVLink_param_request_read_message(1, 1, b"FS_GCS_TOUT", -1).pack(codec), port_of(hub))
+    await asyncio.sleep(0.2)  # everything is in the hub's queues, unread
+    first = [await hub.recv() for _ in range(2)]
+    assert ((255, 190), "PARAM_REQUEST_READ") in [(src, m.get_type()) for m, src in first]
+    assert hub.rx_dropped >= 1500 - 1024  # one channel's backlog is bounded too
+
+
 async def test_setup_signing_rotates_the_key_only_from_an_authenticated_station(
     hubs: list[GcsHub], tmp_path: Path
 ) -> None:

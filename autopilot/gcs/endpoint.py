@@ -20,7 +20,8 @@ judged by it before anything else sees it (dropped frames are counted per link b
 encoder signs everything sent, and an authenticated SETUP_SIGNING rotates the key. Peer tables
 and the receive queue are fair (docs/security.md): channels that sent a verified signed frame,
 or a frame from an allow-listed system id, and ``udpout`` targets are never evicted by unknown
-senders, who share a bounded table (``_UDP_MAX_ADDRESSES``) and a bounded queue.
+senders, who share a bounded table (``_UDP_MAX_ADDRESSES``) and a bounded queue; trusted
+channels each have a queue of their own, read round-robin before the strangers' one.
 
 Sending never blocks the control loop: UDP ``sendto`` and TCP ``write`` are non-blocking, and a
 channel whose kernel and asyncio buffers hold more than ``max_buffer_bytes`` (a slow TCP client,
@@ -51,8 +52,8 @@ __all__ = ["GcsHub", "LinkStats", "PeerInfo"]
 log = logging.getLogger(__name__)
 
 DEFAULT_MAX_BUFFER_BYTES = 64 * 1024
-_RX_QUEUE = 4096  # decoded messages held for a slow consumer before the oldest is dropped
-_RX_QUEUE_UNTRUSTED = 512  # the share of messages from senders not (yet) trusted
+_RX_QUEUE = 1024  # decoded messages of one trusted channel held for a slow consumer (oldest dropped)
+_RX_QUEUE_UNTRUSTED = 512  # the share of messages from senders not (yet) trusted, all together
 _UDP_PEER_TIMEOUT_S = 60.0  # a udpin source silent this long gets no more broadcasts
 _UDP_MAX_ADDRESSES = 16
 """source addresses of untrusted senders kept at once (the least recently heard goes first)."""
@@ -540,7 +541,11 @@ class GcsHub:
         self._encoder = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         if self.signing is not None:
             self._encoder.signing = self.signing.signing  # one state: sign with the latest timestamp
-        self._rx: deque[tuple[MAVLinkMessage, Peer]] = deque()
+        # one queue per trusted channel, read round-robin: a station with the key that floods
+        # (a runaway script) delays another station by one message at most
+        self._rx: dict[_Channel, deque[tuple[MAVLinkMessage, Peer]]] = {}
+        self._rx_ring: deque[_Channel] = deque()
+        """trusted channels with messages waiting, in the order they are served."""
         self._rx_untrusted: deque[tuple[MAVLinkMessage, Peer]] = deque()
         self._rx_ready = asyncio.Event()
         self._tasks: set[asyncio.Task[None]] = set()
@@ -598,8 +603,17 @@ class GcsHub:
 
     def recv_nowait(self) -> tuple[MAVLinkMessage, Peer] | None:
         """The next decoded message if one is waiting, else None (for a control step that polls)."""
-        if self._rx:
-            return self._rx.popleft()
+        while self._rx_ring:
+            channel = self._rx_ring.popleft()
+            queue = self._rx.get(channel)
+            if not queue:
+                continue
+            item = queue.popleft()
+            if queue:
+                self._rx_ring.append(channel)
+            else:
+                del self._rx[channel]
+            return item
         if self._rx_untrusted:
             return self._rx_untrusted.popleft()
         return None
@@ -653,9 +667,13 @@ class GcsHub:
             if kind == "SETUP_SIGNING":
                 self._setup_signing(msg, src, authenticated)
                 continue
-            queue, limit = (
-                (self._rx, _RX_QUEUE) if channel.trusted else (self._rx_untrusted, _RX_QUEUE_UNTRUSTED)
-            )
+            if channel.trusted:
+                queue, limit = self._rx.get(channel), _RX_QUEUE
+                if queue is None:
+                    queue = self._rx[channel] = deque()
+                    self._rx_ring.append(channel)
+            else:
+                queue, limit = self._rx_untrusted, _RX_QUEUE_UNTRUSTED
             if len(queue) >= limit:
                 queue.popleft()  # the newest commands matter more than the oldest
                 self.rx_dropped += 1
