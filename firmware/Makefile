@@ -23,7 +23,7 @@ INC := -Icore -isystem $(MAVDIR)
 CORE := core/rovfw.c
 CORE_H := core/rovfw.h core/rovfw_mavlink.h
 
-.PHONY: all host fuzz drivers mega2560 clean
+.PHONY: all host fuzz poll drivers mega2560 clean
 all: host
 
 $(MAVSTAMP):
@@ -42,6 +42,13 @@ $(BUILD)/fuzz/rovfw-fuzz: $(CORE) $(CORE_H) tools/fuzz_parser.c $(MAVSTAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
 		-fno-omit-frame-pointer $(INC) -o $@ tools/fuzz_parser.c $(CORE) -lm
+
+# rovfw_poll (the embedded pace) on a simulated board (tests/test_firmware_c.py)
+poll: $(BUILD)/poll/poll-host
+$(BUILD)/poll/poll-host: $(CORE) $(CORE_H) tools/poll_host.c $(MAVSTAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all $(INC) \
+		-o $@ tools/poll_host.c $(CORE) -lm
 
 # the Mega's sensor drivers on the host, against simulated I2C devices (tests/test_firmware_c.py)
 drivers: $(BUILD)/drivers/drivers-host

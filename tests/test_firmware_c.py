@@ -279,6 +279,45 @@ def test_the_embedded_port_compiles_with_warnings_as_errors() -> None:
     assert text + data < 256 * 1024 and data + bss < 8 * 1024  # ATmega2560: 256 KB flash, 8 KB RAM
 
 
+@pytest.mark.parametrize(
+    ("last_command_ms", "heartbeats_ms", "neutral_at_ms"),
+    [
+        (955, (0, 1000, 2000, 3000), 955 + 501),  # the commands stop: neutral after watchdog_ms
+        (3955, (0,), 3001),  # the heartbeats stop: neutral after 3 s
+    ],
+)
+def test_embedded_pace_on_a_simulated_board(
+    tmp_path: Path, last_command_ms: int, heartbeats_ms: tuple[int, ...], neutral_at_ms: int
+) -> None:
+    """rovfw_poll, the Mega port's loop, with a simulated millisecond clock: a sample every
+    50 ms stamped with the clock, the watchdog acting to the millisecond (not on sample ticks),
+    and the firmware's HEARTBEAT saying whether it applies commands."""
+    exe = build("poll", "poll/poll-host")
+    link = TopsideLink()
+    arrivals: list[tuple[int, bytes]] = [
+        (t, link.encode_heartbeat(TopsideHeartbeat(True))) for t in heartbeats_ms
+    ]
+    arrivals += [
+        (50 * k + 5, link.encode_command(ThrusterCommand(50 * k, (1700,) * N)))
+        for k in range(last_command_ms // 50 + 1)
+    ]
+    script = tmp_path / "script.txt"
+    script.write_text("".join(f"{t} {data.hex()}\n" for t, data in sorted(arrivals, key=lambda a: a[0])))
+    done = subprocess.run([str(exe), str(script), "4000"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    changes = [
+        (int(w[1]), [int(v) for v in w[2:]])
+        for w in (line.split() for line in lines if line.startswith("pwm "))
+    ]
+    assert changes == [(0, [1500] * N), (5, [1700] * N), (neutral_at_ms, [1500] * N)]
+    received = TopsideLink().receive(bytes.fromhex(lines[-1].split()[1]), 0.0)
+    stamps = [m.time_boot_ms for m in received if isinstance(m, ImuSample)]
+    assert stamps == list(range(0, 4001, 50))
+    heartbeats = [m.armed for m in received if isinstance(m, FirmwareHeartbeat)]
+    assert heartbeats == [t < neutral_at_ms and t > 0 for t in range(0, 4001, 1000)]
+
+
 def ms5803_14ba(c: list[int], d1: int, d2: int) -> tuple[float, float]:
     """The MS5803-14BA datasheet's first and second order compensation (P in 0.1 mbar)."""
     dT = d2 - (c[5] << 8)
