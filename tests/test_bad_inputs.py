@@ -203,7 +203,7 @@ PARAM_CASES = [
     pytest.param("RAC_Z_GAMMA", -1.0, "RAC_Z_GAMMA: -1 below min 0", id="below-min"),
     pytest.param("MOT_PWM_MIN", 1234.5, "MOT_PWM_MIN: 1234.5 is not a whole number", id="integer-not-whole"),
     pytest.param("MOT_PWM_MIN", 1000.0, "MOT_PWM_MIN: 1000 below min 1100", id="pwm-below-min"),
-    pytest.param("FS_GCS_ENABLE", 1.5, "FS_GCS_ENABLE: 1.5 not one of 0, 1, 2, 3", id="enum-not-listed"),
+    pytest.param("FS_GCS_ENABLE", 1.5, "FS_GCS_ENABLE: 1.5 not one of 0, 1, 2, 3, 4", id="enum-not-listed"),
     pytest.param(
         "CTRL_TYPE",
         9.0,
@@ -527,7 +527,7 @@ def test_gcs_heartbeat_loss_surfaces_then_disarm_is_neutral(vehicle: Vehicle) ->
     old = {n: gcs.param_read(n).param_value for n in ("FS_GCS_TOUT", "FS_GCS_ENABLE")}
     try:
         assert gcs.param_set("FS_GCS_TOUT", 1.0).param_value == 1.0
-        assert gcs.param_set("FS_GCS_ENABLE", 3.0).param_value == 3.0
+        assert gcs.param_set("FS_GCS_ENABLE", 4.0).param_value == 4.0  # surface (ArduSub's 4)
         vehicle.ensure(DEPTH_HOLD, True)
         gcs.heartbeats = False
         got = gcs.collect("HEARTBEAT", lambda m: m.custom_mode == SURFACE, timeout_s=TIMEOUT_S)

@@ -22,7 +22,7 @@ from autopilot.gcs.failsafe import (
 
 PARAMS = FailsafeParams(
     fs_link_tout=1.0,
-    fs_gcs_enable=2,
+    fs_gcs_enable=3,  # depth hold (ArduSub numbering)
     fs_gcs_tout=5.0,
     fs_leak_enable=2,
     fs_batt_enable=2,
@@ -131,8 +131,9 @@ def test_each_failsafe_enters_once_and_clears_once(kind, fault, action, text, st
     ("enable", "action"),
     [
         (1, FailsafeAction.WARN),
-        (2, FailsafeAction.DEPTH_HOLD),
-        (3, FailsafeAction.SURFACE),
+        (2, FailsafeAction.DISARM),
+        (3, FailsafeAction.DEPTH_HOLD),
+        (4, FailsafeAction.SURFACE),
         (9, FailsafeAction.SURFACE),
     ],
 )

@@ -129,7 +129,7 @@ def test_strangers_cannot_command_a_signing_vehicle_nor_hold_off_its_failsafe(tm
 
         # the owner goes silent while strangers send GCS heartbeats: the failsafe still fires
         assert owner.param_set("FS_GCS_TOUT", 1.0).param_value == 1.0
-        assert owner.param_set("FS_GCS_ENABLE", 3.0).param_value == 3.0  # surface
+        assert owner.param_set("FS_GCS_ENABLE", 4.0).param_value == 4.0  # surface (ArduSub numbering)
         owner.wait_ready()
         assert owner.arm()[0].result == mav.MAV_RESULT_ACCEPTED
         url = f"udpout:127.0.0.1:{sim.port}"

@@ -72,7 +72,7 @@ def test_defaults_come_from_the_config() -> None:
     assert s.get("SYSID_THISMAV") == cfg.system_id
     assert s.failsafe_kwargs() == {
         "fs_link_tout": 1.0,
-        "fs_gcs_enable": 2,
+        "fs_gcs_enable": 3,
         "fs_gcs_tout": 5.0,
         "fs_leak_enable": 1,
         "fs_batt_enable": 1,

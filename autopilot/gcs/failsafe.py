@@ -10,7 +10,7 @@ HEARTBEAT.
 - firmware link silent > FS_LINK_TOUT: report only. With the link gone the topside cannot
   drive anything; the firmware's own watchdog puts every output at neutral.
 - GCS heartbeat silent > FS_GCS_TOUT, once a GCS was seen: FS_GCS_ENABLE 0 off, 1 warn,
-  2 DEPTH_HOLD, 3 SURFACE.
+  2 disarm, 3 DEPTH_HOLD, 4 SURFACE (ArduSub's numbering).
 - leak: FS_LEAK_ENABLE 0 off, 1 warn, 2 SURFACE.
 - battery below FS_BATT_VOLT for BATTERY_LOW_FOR_S: FS_BATT_ENABLE 0 off, 1 warn, 2 SURFACE.
 - IMU or pressure older than ``fs_sensor_tout`` while the link still speaks: neutral + disarm.
@@ -61,7 +61,12 @@ class FailsafeAction(Enum):
     """outputs neutral and disarm."""
 
 
-_GCS_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.DEPTH_HOLD, 3: FailsafeAction.SURFACE}
+_GCS_ACTIONS = {  # ArduSub's FS_GCS_ENABLE numbering
+    1: FailsafeAction.WARN,
+    2: FailsafeAction.DISARM,
+    3: FailsafeAction.DEPTH_HOLD,
+    4: FailsafeAction.SURFACE,
+}
 _LEAK_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.SURFACE}
 _BATT_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.SURFACE}
 
@@ -72,8 +77,8 @@ class FailsafeParams:
 
     fs_link_tout: float = 1.0
     """s without any firmware message before the link counts as lost."""
-    fs_gcs_enable: int = 2
-    """0 off, 1 warn only, 2 DEPTH_HOLD, 3 SURFACE."""
+    fs_gcs_enable: int = 3
+    """0 off, 1 warn only, 2 disarm, 3 DEPTH_HOLD, 4 SURFACE (ArduSub FS_GCS_ENABLE)."""
     fs_gcs_tout: float = 5.0
     """s without a GCS HEARTBEAT (ArduSub FS_GCS_TIMEOUT default)."""
     fs_leak_enable: int = 1

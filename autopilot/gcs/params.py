@@ -256,10 +256,11 @@ FS_ACTION_VALUES: tuple[tuple[int, str], ...] = ((0, "disabled"), (1, "warn only
 FS_GCS_ACTION_VALUES: tuple[tuple[int, str], ...] = (
     (0, "disabled"),
     (1, "warn only"),
-    (2, "depth hold"),
-    (3, "surface"),
+    (2, "disarm"),
+    (3, "depth hold"),
+    (4, "surface"),
 )
-"""Ground-station failsafe actions."""
+"""Ground-station failsafe actions, numbered as ArduSub's FS_GCS_ENABLE (QGC labels them so)."""
 
 TRAJECTORY_FIELDS: Mapping[str, str] = {
     "max_speed_m_s": "TRAJ_SPD_MAX",
@@ -621,9 +622,9 @@ def build_param_table(cfg: AutopilotConfig, thrusters: ThrusterConfig) -> list[P
         ),
         _int(
             "FS_GCS_ENABLE",
-            2,
+            3,  # depth hold (ArduSub's default is 2, disarm)
             0,
-            3,
+            4,
             "",
             "Failsafe action when no ground-station heartbeat for FS_GCS_TOUT, once one was heard",
             values=FS_GCS_ACTION_VALUES,
