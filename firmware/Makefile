@@ -41,7 +41,7 @@ fuzz: $(BUILD)/fuzz/rovfw-fuzz
 $(BUILD)/fuzz/rovfw-fuzz: $(CORE) $(CORE_H) tools/fuzz_parser.c $(MAVSTAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
-		-fno-omit-frame-pointer $(INC) -o $@ tools/fuzz_parser.c $(CORE) -lm
+		-fno-omit-frame-pointer -DROVFW_TABLE_IN_FLASH $(INC) -o $@ tools/fuzz_parser.c $(CORE) -lm
 
 # rovfw_poll (the embedded pace) on a simulated board (tests/test_firmware_c.py)
 poll: $(BUILD)/poll/poll-host

@@ -18,6 +18,39 @@
 #define ARMED MAV_MODE_FLAG_SAFETY_ARMED
 #define G0_M_S2 9.80665
 
+/* ------------------------------------------------------------------ message table */
+
+#ifdef ROVFW_TABLE_IN_FLASH
+#ifdef __AVR__
+#include <avr/pgmspace.h>
+#else
+#define PROGMEM
+#define memcpy_P memcpy
+#endif
+
+static const mavlink_msg_entry_t rovfw_msg_entries[] PROGMEM = MAVLINK_MESSAGE_CRCS;
+
+/* The generated lookup, reading the table from flash (it is sorted by msgid). */
+const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
+{
+    static mavlink_msg_entry_t e;
+    uint16_t lo = 0u, hi = (uint16_t)(sizeof rovfw_msg_entries / sizeof rovfw_msg_entries[0]);
+    while (lo < hi) {
+        uint16_t mid = (uint16_t)(lo + (hi - lo) / 2u);
+        memcpy_P(&e, &rovfw_msg_entries[mid], sizeof e);
+        if (e.msgid == msgid) {
+            return &e;
+        }
+        if (e.msgid < msgid) {
+            lo = (uint16_t)(mid + 1u);
+        } else {
+            hi = mid;
+        }
+    }
+    return NULL;
+}
+#endif
+
 /* ------------------------------------------------------------------ framer */
 
 void rovfw_framer_init(rovfw_framer_t *f)
