@@ -294,7 +294,7 @@ async def run_hil(
             )
         if proc is not None and proc.returncode is None:
             # the firmware's shutdown (neutral, bye, a last heartbeat) needs the plant still here
-            if plant.stats.stop_reason != "duration":
+            if plant.stats.stop_reason not in ("duration", "bye"):  # else it is ending by itself
                 with contextlib.suppress(ProcessLookupError):
                     proc.terminate()
             try:
