@@ -696,6 +696,10 @@ def build_param_table(cfg: AutopilotConfig, thrusters: ThrusterConfig) -> list[P
         ),
     ]
 
+    from autopilot.gcs.ardusub_params import ardusub_specs  # it builds on this module's helpers
+
+    specs += ardusub_specs(len(thrusters.layout))  # ArduSub's names that QGC reads unguarded
+
     seen: set[str] = set()
     for s in specs:
         if s.name in seen:
