@@ -24,6 +24,7 @@ from autopilot.config import AXES
 from autopilot.core import StepResult
 from autopilot.gcs.arming import PrearmInputs, arm_decision
 from autopilot.gcs.base import MAVLinkMessage, Peer, Send, statustext
+from autopilot.gcs.buttons import MODE_OF, ButtonAction, ButtonFunction, JoystickButtons, next_gain
 from autopilot.gcs.commands import (
     CommandHandler,
     MotorTest,
@@ -39,7 +40,7 @@ from autopilot.gcs.home import Home, HomeTracker, flown_seq, wire_seq
 from autopilot.gcs.identity import GcsGate
 from autopilot.gcs.mission import VehicleLimits, save_mission
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer, SetCurrent
-from autopilot.gcs.modes import MavResult, Mode, VehicleFacts, forced_mode
+from autopilot.gcs.modes import MavResult, Mode, VehicleFacts, forced_mode, request_mode
 from autopilot.gcs.param_protocol import ParamServer
 from autopilot.gcs.params import ParamStore, param_group
 from autopilot.gcs.pilot import PilotParams, pilot_input_timed_out
@@ -138,6 +139,8 @@ class GroundStation:
         self.signing_drops: Callable[[], int] = lambda: 0
         """frames the hub's signing policy dropped (set by the composition root)."""
         self.params = ParamServer(store, system_id=sid, component_id=cid)
+        self.buttons = JoystickButtons(lambda name: store.get(name) if name in store else 0.0)
+        """MANUAL_CONTROL.buttons through BTNn_FUNCTION/SFUNCTION (autopilot.gcs.buttons)."""
         self.ftp = FtpServer(
             system_id=sid,
             component_id=cid,
@@ -209,7 +212,9 @@ class GroundStation:
             if msg.target in (0, self.system_id):
                 self.pilot_last_s = now_s
                 self.vehicle.set_pilot_input(msg.x, msg.y, msg.z, msg.r)
-            return out
+                for action in self.buttons.update(msg.buttons):
+                    self._button(action)
+            return out + self._drain()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             return self._guided_local(msg, peer)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
@@ -762,6 +767,39 @@ class GroundStation:
         result = mav.MAV_MISSION_ACCEPTED if reason is None else mav.MAV_MISSION_ERROR
         ack = Send(mav.MAVLink_mission_ack_message(peer[0], peer[1], result, ack_type), to=peer)
         return [ack] if reason is None else [_warning(reason), ack]
+
+    # -- joystick buttons -------------------------------------------------------------------------
+
+    def _button(self, action: ButtonAction) -> None:
+        """One press, as Sub::handle_jsbutton_press acts on it; what cannot be done is said."""
+        f, v = action.function, self.vehicle
+        if f == ButtonFunction.ARM_TOGGLE:
+            f = ButtonFunction.DISARM if v.armed else ButtonFunction.ARM
+        if f == ButtonFunction.ARM:
+            if not v.armed:
+                decision = arm_decision(self.prearm_inputs(), force=False)
+                for text in decision.failures:
+                    self._say(text, mav.MAV_SEVERITY_CRITICAL)
+                if decision.accepted:
+                    self.arm(False)
+        elif f == ButtonFunction.DISARM:
+            self.disarm()
+        elif f in MODE_OF:
+            try:
+                wanted = Mode(MODE_OF[f])
+            except ValueError:
+                self._say(f"Button {action.button}: {f.name.lower()} not available", mav.MAV_SEVERITY_WARNING)
+                return
+            decision = request_mode(v.mode, wanted, self.facts())
+            if not decision.accepted:
+                self._say(decision.reason, mav.MAV_SEVERITY_WARNING)
+            elif wanted != v.mode:
+                v.set_mode(wanted)
+        elif f in (ButtonFunction.GAIN_INC, ButtonFunction.GAIN_DEC, ButtonFunction.GAIN_TOGGLE):
+            v.pilot_params = replace(v.pilot_params, gain=next_gain(v.pilot_params.gain, f))
+            self._say(f"Pilot gain {v.pilot_params.gain:.2f}", mav.MAV_SEVERITY_INFO)
+        else:
+            self._say(f"Button {action.button}: {f.name.lower()}: not fitted", mav.MAV_SEVERITY_INFO)
 
     # -- helpers --------------------------------------------------------------------------------
 

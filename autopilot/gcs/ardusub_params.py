@@ -59,6 +59,9 @@ def ardusub_specs(thruster_count: int) -> list[ParamSpec]:
             for i, mode in enumerate(FLTMODE_DEFAULTS, start=1)
         ),
     ]
+    from autopilot.gcs.buttons import button_specs  # buttons builds on autopilot.gcs.params too
+
+    specs += button_specs()  # BTNn_FUNCTION / BTNn_SFUNCTION: QGC's Buttons page shows only these
     for n in SERVO_FUNCTION_OUTPUTS:
         if n <= thruster_count:
             value, label = MOTOR1_FUNCTION + n - 1, f"Motor{n}"
