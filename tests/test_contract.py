@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.config import load_vehicle
+from autopilot.config import PlantConfig, load_vehicle
 from firmware_bridge.link import LinkHealth, MavlinkFramer, TopsideLink
 from firmware_bridge.messages import FirmwareHeartbeat, ImuSample
 from firmware_bridge.transport import open_pty_pair, open_stream, stream_from_fd
@@ -140,9 +140,16 @@ class Flight:
     result: Any
 
 
-async def fly(kind: str, top: Topside, *, watchdog_s: float = 0.5, duration_s: float | None = None) -> Flight:
+async def fly(
+    kind: str,
+    top: Topside,
+    *,
+    watchdog_s: float = 0.5,
+    duration_s: float | None = None,
+    plant: PlantConfig = PLANT,
+) -> Flight:
     """Fly ``top`` against firmware ``kind`` on a real pty until it stops (or the duration)."""
-    sim = RecordingSimulator(PLANT, seed=1)
+    sim = RecordingSimulator(plant, seed=1)
     master, slave_path = open_pty_pair()
     top_stream = await stream_from_fd(master)
     exe = host_firmware() if kind == "c" else None

@@ -9,6 +9,7 @@ runs against both firmwares.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import random
 import shutil
@@ -57,6 +58,23 @@ async def test_c_firmware_puts_the_same_bytes_on_the_wire_as_the_emulated_one() 
     periods = min(len(emu.sim.periods), len(c.sim.periods))
     assert [p for _, p in emu.sim.periods[:periods]] == [p for _, p in c.sim.periods[:periods]]
     assert emu.sim.events_start_s == c.sim.events_start_s == pytest.approx(0.5)
+
+
+async def test_same_bytes_with_a_position_sensor() -> None:
+    """LOCAL_POSITION_NED (2 Hz) inside the sample, between pressure and IMU, on both."""
+    sensors = dataclasses.replace(
+        PLANT.sensors, position=dataclasses.replace(PLANT.sensors.position, enabled=True)
+    )
+    plant = dataclasses.replace(PLANT, sensors=sensors)
+    flights = {
+        k: await fly(k, Topside(noisy_controller, stop_after=45), plant=plant) for k in ("emulated", "c")
+    }
+    emu, c = flights["emulated"].top, flights["c"].top
+    n = min(len(emu.received), len(c.received))
+    assert n > 44 * 61 and emu.received[:n] == c.received[:n]
+    kinds = [m.get_type() for m in mavlink.MAVLink(None).parse_buffer(bytes(c.received)) or []]
+    assert kinds[:5] == ["HEARTBEAT", "SYS_STATUS", "SCALED_PRESSURE", "LOCAL_POSITION_NED", "SCALED_IMU"]
+    assert kinds.count("LOCAL_POSITION_NED") == 5  # samples 0, 10, 20, 30, 40
 
 
 def test_hil_plant_reads_the_sensors_like_the_emulated_firmware() -> None:
