@@ -292,6 +292,22 @@ def _search(
         study = optuna.create_study(
             study_name=name, storage=storage, sampler=sampler, direction="minimize", load_if_exists=True
         )
+        # a study resumes only with the same objective: the same plants, seeds and budget
+        settings = {
+            "family": family.digest(),
+            "plants": plants,
+            "seeds": list(seeds),
+            "budget": BUDGET_FRACTION,
+            "vehicle": config.name,
+        }
+        old = study.user_attrs.get("settings")
+        if old is None:
+            study.set_user_attr("settings", settings)
+        elif old != settings:
+            raise TuneError(
+                f"study {name} in {storage} was searched with {old}, not {settings}: "
+                "use another --storage (or --out) to start afresh"
+            )
         studies[a] = AxisStudy(a, study, space_for(controller, config, a), cap, nominal[a])
 
     history: list[dict[str, Any]] = []

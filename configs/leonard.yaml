@@ -78,57 +78,48 @@ autopilot:
     r_b_m: [0.0, 0.0, 0.0]
   # RAC gains: Table II of the paper is the starting point; tuned values and how they were
   # found are in docs/tuning.md. tau in N (x, y, z) and N*m (roll, pitch, yaw), earth frame.
-  rac:
-    x:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0}
-    y:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0}
-    z:     {Lambda0: 3.0, Gamma: 5000.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 300.0}
-    roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
-    pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
-    yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0}
-  # RACI (autopilot/control/raci.py): the RAC plus an adaptive bias d̂ (Gamma_b, |d̂| <= bias_max)
-  # and leakage of Lambda towards its floor (leak, 1/s). bias_max is the axis' authority.
-  raci:
-    x:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
-    y:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
-    z:     {Lambda0: 3.0, Gamma: 5000.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 300.0, Gamma_b: 99.6, bias_max: 49.8, leak: 0.2}
-    roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 13.28, bias_max: 6.64, leak: 0.2}
-    pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
-    yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0, Gamma_b: 19.26, bias_max: 9.63, leak: 0.2}
-  pid:
-    x:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}
-    y:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}
-    z:     {kp: 1600.0, ki: 800.0, kd: 800.0, i_max: 30.0}
-    roll:  {kp: 10.0, ki: 0.0, kd: 2.0, i_max: 2.0}
-    pitch: {kp: 10.0, ki: 0.0, kd: 2.0, i_max: 2.0}
-    yaw:   {kp: 40.0, ki: 1.0, kd: 12.0, i_max: 3.0}
-  npdgb:
-    x:     {kp: 40.0, kd: 30.0, sat_p: 20.0, sat_d: 20.0}
-    y:     {kp: 40.0, kd: 30.0, sat_p: 20.0, sat_d: 20.0}
-    z:     {kp: 1600.0, kd: 500.0, sat_p: 60.0, sat_d: 40.0}
-    roll:  {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
-    pitch: {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
-    yaw:   {kp: 40.0, kd: 12.0, sat_p: 12.0, sat_d: 9.0}
-  # Fixed-gain sliding mode (autopilot/control/smc.py): the RAC with Gamma = 0. beta and sigma0
-  # are the RAC's; K on z is the best of 50..300 N on paper-reference, S1-C1 and S2 whose control
-  # energy is within 20 % of the least (bench/tune_gains.py's rule); on the rotations K is the
-  # RAC's floor lambda, where its Lambda sits in flight (shared/docs/findings.md).
-  smc:
-    x:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
-    y:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
-    z:     {K: 200.0, beta: 3.0, sigma0: 3.0}
-    roll:  {K: 1.0,   beta: 1.0, sigma0: 10.0}
-    pitch: {K: 1.0,   beta: 1.0, sigma0: 10.0}
-    yaw:   {K: 8.0,   beta: 3.0, sigma0: 3.0}
-  # ArduSub 4.x's cascades (autopilot/control/ardusub.py) with ArduSub's default gains in SI;
-  # every key is optional. authority (N or N*m at output 1.0) comes from the thruster layout:
-  # here x 33.2, y 16.6, z 49.8 N, roll 6.64, pitch 7.47, yaw 9.63 N*m.
-  ardusub:
-    x:     {}
-    y:     {}
-    z:     {}
-    roll:  {}
-    pitch: {}
-    yaw:   {}
+  rac:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
+    y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 3.504, Gamma: 1601, sigma0: 8.082, mu: 0.01794, gamma: 0.15, lambda_min: 3.504, beta: 2.055, Lambda_max: 124.6, delta: 0.015, epsilon: 0}
+    roll:  {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
+    pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
+    yaw:   {Lambda0: 8.201, Gamma: 98.74, sigma0: 3.296, mu: 0.002291, gamma: 0.15, lambda_min: 8.201, beta: 2.119, Lambda_max: 14.08, delta: 0.015, epsilon: 0}
+  raci:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
+    y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
+    z:     {Lambda0: 5.068, Gamma: 9156, sigma0: 17.73, mu: 0.01016, gamma: 0.15, lambda_min: 5.068, beta: 1.117, Lambda_max: 75.94, delta: 0.015, epsilon: 0, Gamma_b: 721.6, bias_max: 49.8, leak: 0.03482}
+    roll:  {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 13.28, bias_max: 6.64, leak: 0.2}
+    pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
+    yaw:   {Lambda0: 7.429, Gamma: 34.3, sigma0: 3.539, mu: 0.001735, gamma: 0.15, lambda_min: 7.429, beta: 3.103, Lambda_max: 70.56, delta: 0.015, epsilon: 0, Gamma_b: 78.84, bias_max: 9.628, leak: 0.4132}
+  pid:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {kp: 40, ki: 2, kd: 30, i_max: 10}
+    y:     {kp: 40, ki: 2, kd: 30, i_max: 10}
+    z:     {kp: 1103, ki: 1807, kd: 486.4, i_max: 12.25}
+    roll:  {kp: 10, ki: 0, kd: 2, i_max: 2}
+    pitch: {kp: 10, ki: 0, kd: 2, i_max: 2}
+    yaw:   {kp: 136.7, ki: 5.353, kd: 41.77, i_max: 1.82}
+  npdgb:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
+    y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
+    z:     {kp: 727, kd: 212, sat_p: 97.47, sat_d: 16.04}
+    roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
+    pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
+    yaw:   {kp: 69.02, kd: 11.72, sat_p: 17.55, sat_d: 3.504}
+  smc:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {K: 10, beta: 1, sigma0: 3}
+    y:     {K: 10, beta: 1, sigma0: 3}
+    z:     {K: 296.2, beta: 3.236, sigma0: 1.292}
+    roll:  {K: 1, beta: 1, sigma0: 10}
+    pitch: {K: 1, beta: 1, sigma0: 10}
+    yaw:   {K: 50.19, beta: 4.21, sigma0: 0.4862}
+  ardusub:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 33.2}
+    y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 16.6}
+    z:     {pos_p: 1.177, accel_max: 1, vel_p: 9.228, vel_i: 0.06777, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.17, acc_i: 0.1862, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}
+    roll:  {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 6.64}
+    pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 7.47}
+    yaw:   {pos_p: 1.959, accel_max: 2.094, vel_p: 2.642, vel_i: 0.2271, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 3.076, acc_i: 0.05069, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05

@@ -112,3 +112,15 @@ def test_the_cli_refuses_bad_input_before_searching(tmp_path: Path) -> None:
         timeout=60,
     )
     assert r.returncode == 2 and "no-such.yaml" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_study_resumes_only_with_the_same_objective(tmp_path: Path) -> None:
+    from autopilot.tune import TuneError
+
+    family = load_spec(CONFIG_DIR / "families" / "standard.yaml")
+    storage = f"sqlite:///{tmp_path / 'studies.sqlite3'}"
+    first = tune(LEONARD, "smc", family, trials=2, plants=1, storage=storage, workers=1, progress=False)
+    again = tune(LEONARD, "smc", family, trials=1, plants=1, storage=storage, workers=1, progress=False)
+    assert again["axes"]["z"]["trials"] > first["axes"]["z"]["trials"]  # resumed: the trials add up
+    with pytest.raises(TuneError, match="was searched with"):
+        tune(LEONARD, "smc", family, trials=1, plants=2, storage=storage, workers=1, progress=False)

@@ -1,0 +1,111 @@
+"""Regression tests on the paper's Section V claims, on nominal Leonard with the tuned gains.
+
+Thresholds sit just above what was measured (seed 1; the figures in the comments), so that a
+regression fails: they are not the paper's loose "~2 s". The robustness claims over plant
+families are measured by `autopilot campaign` (docs/results.md); these are their nominal anchors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.config import load_vehicle
+from autopilot.flight import FlightResult, fly_scenario
+from autopilot.report import convergence_time_s, recovery_times_s
+from sitl.scenarios import get_scenario
+
+LEONARD = load_vehicle("leonard")
+BASELINES = ("smc", "npdgb", "pid", "ardusub")
+_cache: dict[tuple[str, str], FlightResult] = {}
+
+
+def flight(controller: str, scenario: str) -> FlightResult:
+    key = (controller, scenario)
+    if key not in _cache:
+        _cache[key] = fly_scenario(LEONARD, scenario, controller=controller, seed=1, trace=True)
+    return _cache[key]
+
+
+def rmse(controller: str, scenario: str, axis: str) -> float:
+    v = flight(controller, scenario).axes[axis]["rmse"]
+    assert v is not None
+    return v
+
+
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.75), ("raci", 2.0)])  # measured 0.60, 1.75 s
+def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
+    """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s."""
+    r = flight(law, "S1-C1")
+    assert r.trace is not None
+    times = recovery_times_s(r.trace, get_scenario("S1-C1").disturbance_times_s, 0.02)
+    assert len(times) == 3 and max(times) <= limit_s, times
+
+
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.2), ("raci", 0.5)])  # measured 0.15, 0.40 s
+def test_s1c2_each_yaw_push_is_rejected(law: str, limit_s: float) -> None:
+    r = flight(law, "S1-C2")
+    assert r.trace is not None
+    times = recovery_times_s(
+        r.trace, get_scenario("S1-C2").disturbance_times_s, math.radians(2), axis_index=1
+    )
+    assert max(times) <= limit_s, times
+
+
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 2.1), ("raci", 1.45)])  # measured 1.85, 1.25 s
+def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> None:
+    """Paper: yaw converges from −40° within ~2 s (into ±2°, and stays)."""
+    r = flight(law, "S2")
+    assert r.trace is not None
+    assert convergence_time_s(r.trace, 1, math.radians(2)) <= limit_s
+
+
+def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> None:
+    """The finding this project fixes: in S2 the paper's law sits at Λ* (measured 92 % of the
+    flight) and never closes the depth error; RACI's bias takes the floatability, its depth error
+    enters ±2 cm within 3.0 s and stays, and Λ_z is at Λ* 0 % of the time (the bar is < 20 %)."""
+    rac, raci = flight("rac", "S2"), flight("raci", "S2")
+    assert rac.trace is not None and raci.trace is not None
+    lam_rac = LEONARD.autopilot.rac["z"].Lambda_max
+    lam_raci = LEONARD.autopilot.raci["z"].Lambda_max
+    assert rac.trace.fraction_at(0, lam_rac) >= 0.85
+    assert raci.trace.fraction_at(0, lam_raci) <= 0.02
+    assert convergence_time_s(raci.trace, 0, 0.02) <= 3.5
+    assert rmse("raci", "S2", "z") <= 0.0055  # measured 0.0049 m; RAC 0.0186 m
+
+
+def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
+    """Paper: RAC cuts S2 depth RMSE to 0.35 of NPDGB's with 0.74 of its depth energy. Here
+    RACI's ratio is 0.13 (RAC's 0.49); the energy is not cut (1.01): holding 36 N of floatability
+    for 60 s is most of it whatever the law (docs/results.md)."""
+    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.15
+    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.55
+    e = {c: flight(c, "S2").axes["z"]["energy"] for c in ("raci", "npdgb")}
+    assert e["raci"] is not None and e["npdgb"] is not None
+    assert e["raci"] / e["npdgb"] <= 1.03
+
+
+@pytest.mark.parametrize(
+    ("law", "scenario", "axis", "ratio"),
+    [
+        ("rac", "S1-C1", "z", 0.80),  # measured 0.75 of the best baseline (PID)
+        ("raci", "S1-C1", "z", 0.85),  # 0.79
+        ("raci", "S2", "z", 0.80),  # 0.72 (ArduSub's cascade is the best baseline there)
+        ("raci", "S1-C2", "yaw", 1.0),  # 0.98 (PID)
+    ],
+)
+def test_where_the_adaptive_law_beats_every_tuned_baseline(
+    law: str, scenario: str, axis: str, ratio: float
+) -> None:
+    best = min(rmse(b, scenario, axis) for b in BASELINES)
+    assert rmse(law, scenario, axis) <= ratio * best
+
+
+def test_the_comparisons_it_loses_are_close() -> None:
+    """Reported, not hidden: on paper-reference depth ArduSub's cascade (3.1 mm) edges RACI
+    (3.2 mm), on paper-reference yaw SMC (0.0267 rad) edges it (0.0271 rad), and in S2 yaw SMC
+    (0.0667 rad) edges it (0.0673 rad). Each within 10 %."""
+    for scenario, axis in (("paper-reference", "z"), ("paper-reference", "yaw"), ("S2", "yaw")):
+        best = min(rmse(b, scenario, axis) for b in BASELINES)
+        assert rmse("raci", scenario, axis) <= 1.1 * best
