@@ -212,8 +212,10 @@ class GroundStation:
             if msg.target in (0, self.system_id):
                 self.pilot_last_s = now_s
                 self.vehicle.set_pilot_input(msg.x, msg.y, msg.z, msg.r)
+                before = (self.vehicle.armed, self.vehicle.mode)
                 for action in self.buttons.update(msg.buttons):
                     self._button(action)
+                out += self._heartbeat_if_changed(before)
             return out + self._drain()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             return self._guided_local(msg, peer)
@@ -233,9 +235,10 @@ class GroundStation:
             out += self.params.handle(msg, peer, now_s)
             self.apply_pending_params()
         elif kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            before = (self.vehicle.armed, self.vehicle.mode)
             sends = self.commands.handle(msg, peer, now_s)
             # what the vehicle said while doing it goes before the ACK, like the handler's own texts
-            return self._drain() + sends
+            return self._drain() + sends + self._heartbeat_if_changed(before)
         elif kind in ("REQUEST_DATA_STREAM", "TIMESYNC", "SYSTEM_TIME"):
             out += self.telemetry.handle(msg, peer, now_s)
         return out + self._drain()
@@ -767,6 +770,14 @@ class GroundStation:
         result = mav.MAV_MISSION_ACCEPTED if reason is None else mav.MAV_MISSION_ERROR
         ack = Send(mav.MAVLink_mission_ack_message(peer[0], peer[1], result, ack_type), to=peer)
         return [ack] if reason is None else [_warning(reason), ack]
+
+    def _heartbeat_if_changed(self, before: tuple[bool, Mode]) -> list[Send]:
+        """A HEARTBEAT at once when arming or the mode changed: QGC validates an arm within 1 s
+        and a mode within 1.3 s, and the 1 Hz stream alone can just miss that."""
+        if (self.vehicle.armed, self.vehicle.mode) == before:
+            return []
+        msg = self.telemetry.build(mav.MAVLINK_MSG_ID_HEARTBEAT, self.snapshot())
+        return [Send(msg)] if msg is not None else []
 
     # -- joystick buttons -------------------------------------------------------------------------
 
