@@ -315,13 +315,14 @@ def test_factory_and_telemetry() -> None:
 
 # ----------------------------------------------------------------------------- closed loop
 
-# Measured on leonard, paper-reference, seed 1 (in-process lockstep SITL): z 0.0289 m, yaw 0.0411 rad.
-ARDUSUB_RMSE_Z_M = 0.0289
-ARDUSUB_RMSE_YAW_RAD = 0.0411
+# Measured on leonard with the gains `autopilot tune` wrote, paper-reference, seed 1 (in-process
+# lockstep SITL): z 0.0031 m, yaw 0.0285 rad (ArduSub's defaults gave 0.0289 m and 0.0411 rad).
+ARDUSUB_RMSE_Z_M = 0.0031
+ARDUSUB_RMSE_YAW_RAD = 0.0285
 
 
 def test_paper_reference_on_leonard() -> None:
     r = fly_scenario(LEONARD, "paper-reference", controller="ardusub", seed=1)
     assert r.completed and r.controller == "ardusub"
-    assert r.axes["z"]["rmse"] <= 1.3 * ARDUSUB_RMSE_Z_M
-    assert r.axes["yaw"]["rmse"] <= 1.3 * ARDUSUB_RMSE_YAW_RAD
+    assert r.axes["z"]["rmse"] <= 1.1 * ARDUSUB_RMSE_Z_M
+    assert r.axes["yaw"]["rmse"] <= 1.1 * ARDUSUB_RMSE_YAW_RAD

@@ -14,7 +14,8 @@ from autopilot.gcs.base import Send
 from autopilot.gcs.param_protocol import MAX_BURST, ParamServer
 from autopilot.gcs.params import ParamStore, atomic_write_bytes, build_param_table
 
-VEHICLE = load_vehicle("leonard")
+VEHICLE = load_vehicle(Path(__file__).parent / "data" / "leonard_fixed_gains.yaml")
+"""Round gains, frozen: the shipped vehicle file is retuned by `autopilot tune`."""
 SPECS = build_param_table(VEHICLE.autopilot, VEHICLE.thrusters)
 SYS, COMP = 1, 1
 GCS: tuple[int, int] = (255, 190)

@@ -27,7 +27,8 @@ from autopilot.gcs.params import (
 )
 
 REPO = Path(__file__).resolve().parent.parent
-VEHICLE = load_vehicle("leonard")
+VEHICLE = load_vehicle(Path(__file__).parent / "data" / "leonard_fixed_gains.yaml")
+"""Round gains, frozen: the shipped vehicle file is retuned by `autopilot tune`."""
 SPECS = build_param_table(VEHICLE.autopilot, VEHICLE.thrusters)
 
 
@@ -468,11 +469,13 @@ def test_default_persist_path() -> None:
 
 
 def test_docs_match_the_table() -> None:
+    shipped = load_vehicle("leonard")  # the doc lists the shipped vehicle's defaults
+    specs = build_param_table(shipped.autopilot, shipped.thrusters)
     committed = (REPO / "docs" / "parameters.md").read_text(encoding="utf-8")
-    assert committed == render_markdown(SPECS, VEHICLE.name), (
+    assert committed == render_markdown(specs, shipped.name), (
         "docs/parameters.md is stale: python -m autopilot.gcs.params > docs/parameters.md"
     )
-    for s in SPECS:
+    for s in specs:
         assert f"`{s.name}`" in committed
 
 

@@ -172,13 +172,14 @@ def test_config_and_factory(vehicle: str) -> None:
 
 # ----------------------------------------------------------------------------- closed loop
 
-# Measured on leonard, paper-reference, seed 1 (in-process lockstep SITL): z 0.0057 m, yaw 0.0283 rad.
-SMC_RMSE_Z_M = 0.0057
-SMC_RMSE_YAW_RAD = 0.0283
+# Measured on leonard with the gains `autopilot tune` wrote, paper-reference, seed 1 (in-process
+# lockstep SITL): z 0.0079 m, yaw 0.0267 rad. Retuning the vehicle file means measuring again.
+SMC_RMSE_Z_M = 0.0079
+SMC_RMSE_YAW_RAD = 0.0267
 
 
 def test_paper_reference_on_leonard() -> None:
     r = fly_scenario(load_vehicle("leonard"), "paper-reference", controller="smc", seed=1)
     assert r.completed and r.controller == "smc"
-    assert r.axes["z"]["rmse"] <= 1.3 * SMC_RMSE_Z_M
-    assert r.axes["yaw"]["rmse"] <= 1.3 * SMC_RMSE_YAW_RAD
+    assert r.axes["z"]["rmse"] <= 1.1 * SMC_RMSE_Z_M
+    assert r.axes["yaw"]["rmse"] <= 1.1 * SMC_RMSE_YAW_RAD

@@ -1,0 +1,150 @@
+# A frozen copy of configs/leonard.yaml with round gains, for the tests that check parameter
+# plumbing (names, defaults, rules, float32 echoes): the shipped file's gains change whenever
+# `autopilot tune` runs, these must not.
+# Leonard ROV (LIRMM), the vehicle of Tijjani, Chemori & Creuze (IEEE/ASME TMECH 2020).
+#
+# PUBLISHED (paper, Table I): mass 28 kg, 0.75 x 0.55 x 0.45 m, floatability +9 N,
+# 6 Seabotix BTD150 thrusters (2.2 kgf = 21.6 N continuous each), fully actuated,
+# passively stable in roll/pitch, MS5803-14BA pressure sensor, MPU9250 IMU, 50 ms sampling,
+# 100 m rated depth.
+#
+# ESTIMATES (not published anywhere we could find; see shared/docs/plant-facts.md):
+# inertia, added mass, damping, centres of gravity/buoyancy and thruster geometry.
+# - inertia: a uniform 28 kg box of 0.75 x 0.55 x 0.45 m, I = m/12 (a² + b²);
+# - added mass and linear damping: BlueROV2 (Wu 2018) scaled by the mass ratio 28/11.5 = 2.43
+#   for translation and by m·L² (x 6.5) for rotation; quadratic damping by the frontal-area
+#   ratio (x 2.7) for translation; Zw = Yv and Mq = Nr as the paper's Appendix A found;
+# - thruster layout: the BlueROV1 arrangement (two surge/yaw, three vertical, one lateral)
+#   scaled to Leonard's size; the vertical thrusters' stronger (forward) side pushes up;
+# - BTD150 PWM curve: the T200 shape scaled to 21.6 N forward, reverse 23 % weaker.
+name: leonard
+
+thrusters:
+  pwm: {min_us: 1100, max_us: 1900, neutral_us: 1500}
+  curve:
+    max_forward_n: 21.6     # published: 2.2 kgf continuous
+    max_reverse_n: 16.6     # estimate: reverse ~30 % weaker than forward (T200 data)
+    deadband_us: 25         # estimate (T200: 1464-1536 us at 12 V)
+    exponent: 1.6           # estimate: T200 curve shape
+  time_constant_s: 0.1      # estimate: first-order motor lag
+  layout:                   # estimate: BlueROV1 arrangement; body frame x fwd, y stbd, z down
+    - {name: T1 port,      position_m: [-0.20, -0.29, 0.00], direction: [1, 0, 0]}   # outboard: ±11 N·m yaw
+    - {name: T2 starboard, position_m: [-0.20,  0.29, 0.00], direction: [1, 0, 0]}
+    - {name: T3 vert fl,   position_m: [ 0.15, -0.20, 0.00], direction: [0, 0, -1]}
+    - {name: T4 vert fr,   position_m: [ 0.15,  0.20, 0.00], direction: [0, 0, -1]}
+    - {name: T5 vert aft,  position_m: [-0.30,  0.00, 0.00], direction: [0, 0, -1]}
+    - {name: T6 lateral,   position_m: [ 0.00,  0.00, 0.00], direction: [0, 1, 0]}
+
+plant:
+  mass_kg: 28.0                     # published
+  buoyancy_n: 283.68                # published floatability: B - W = +9 N (W = 274.68 N)
+  gravity_m_s2: 9.81
+  water_density_kg_m3: 1000.0       # the paper's pool: fresh water
+  inertia_kg_m2: [1.18, 1.79, 2.02] # estimate: uniform box
+  r_g_m: [0.0, 0.0, 0.05]           # estimate: CG 5 cm below the centre of buoyancy
+  r_b_m: [0.0, 0.0, 0.0]
+  added_mass: [13.4, 30.9, 35.4, 0.78, 0.78, 0.78]         # estimate
+  linear_damping: [9.8, 15.1, 15.1, 0.46, 0.46, 0.46]      # estimate (Zw = Yv, Mq = Nr)
+  quadratic_damping: [49.0, 58.5, 58.5, 10.0, 10.0, 10.0]  # estimate
+  surface_band_m: 0.1               # estimate: buoyancy falls off over 10 cm as the hull emerges
+  current_m_s: [0.0, 0.0, 0.0]
+  integrator_rate_hz: 40            # RK4 steps per second: 2 per 50 ms sample (see sitl/plant.py)
+  sensors:
+    rate_hz: 20                     # published: 50 ms sampling period
+    pressure:                       # MS5803-14BA
+      noise_pa: 20                  # 0.2 mbar high-resolution noise (~2 mm of water)
+      resolution_pa: 10             # output in 0.1 mbar steps
+      bias_pa: 0
+      surface_pressure_pa: 101325
+    imu:                            # MPU-9250
+      gyro_noise_rad_s: 0.0017      # 0.1 deg/s rms
+      gyro_bias_rad_s: [0.002, -0.001, 0.0015]  # estimate: residual after start-up calibration
+      accel_noise_m_s2: 0.078       # 8 mg rms
+      accel_bias_m_s2: [0.05, -0.04, 0.06]      # estimate: residual after calibration
+      mag_noise_gauss: 0.004
+      mag_field_gauss: [0.21, 0.0, 0.42]
+    position: {enabled: false, rate_hz: 2, noise_m: 0.05}
+    battery_v: 48.0                 # published: 48 V supply
+    leak: false
+
+autopilot:
+  sample_rate_hz: 20
+  water_density_kg_m3: 1000.0
+  max_depth_m: 100.0
+  position_source: false            # no USBL/DVL: x and y are not held (set true with a position sensor)
+  # origin: {lat_deg: 43.6, lon_deg: 3.9}   # local frame origin, for lat/lon missions                # published rating
+  controller: rac
+  model:                            # what the autopilot believes (NPDGB's g(eta) compensation)
+    mass_kg: 28.0
+    buoyancy_n: 283.68
+    r_g_m: [0.0, 0.0, 0.05]
+    r_b_m: [0.0, 0.0, 0.0]
+  # RAC gains: Table II of the paper is the starting point; tuned values and how they were
+  # found are in docs/tuning.md. tau in N (x, y, z) and N*m (roll, pitch, yaw), earth frame.
+  rac:
+    x:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0}
+    y:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0}
+    z:     {Lambda0: 3.0, Gamma: 5000.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 300.0}
+    roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
+    pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0}
+    yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0}
+  # RACI (autopilot/control/raci.py): the RAC plus an adaptive bias d̂ (Gamma_b, |d̂| <= bias_max)
+  # and leakage of Lambda towards its floor (leak, 1/s). bias_max is the axis' authority.
+  raci:
+    x:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    y:     {Lambda0: 1.0, Gamma: 200.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
+    z:     {Lambda0: 3.0, Gamma: 5000.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 300.0, Gamma_b: 99.6, bias_max: 49.8, leak: 0.2}
+    roll:  {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 13.28, bias_max: 6.64, leak: 0.2}
+    pitch: {Lambda0: 1.0, Gamma: 20.0,  sigma0: 10.0, mu: 0.01, gamma: 0.15, lambda_min: 1.0, beta: 1.0, Lambda_max: 10.0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
+    yaw:   {Lambda0: 8.0, Gamma: 300.0,  sigma0: 3.0,  mu: 0.03, gamma: 0.15, lambda_min: 8.0, beta: 3.0, Lambda_max: 10.0, Gamma_b: 19.26, bias_max: 9.63, leak: 0.2}
+  pid:
+    x:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}
+    y:     {kp: 40.0, ki: 2.0, kd: 30.0, i_max: 10.0}
+    z:     {kp: 1600.0, ki: 800.0, kd: 800.0, i_max: 30.0}
+    roll:  {kp: 10.0, ki: 0.0, kd: 2.0, i_max: 2.0}
+    pitch: {kp: 10.0, ki: 0.0, kd: 2.0, i_max: 2.0}
+    yaw:   {kp: 40.0, ki: 1.0, kd: 12.0, i_max: 3.0}
+  npdgb:
+    x:     {kp: 40.0, kd: 30.0, sat_p: 20.0, sat_d: 20.0}
+    y:     {kp: 40.0, kd: 30.0, sat_p: 20.0, sat_d: 20.0}
+    z:     {kp: 1600.0, kd: 500.0, sat_p: 60.0, sat_d: 40.0}
+    roll:  {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
+    pitch: {kp: 10.0, kd: 2.0, sat_p: 5.0, sat_d: 5.0}
+    yaw:   {kp: 40.0, kd: 12.0, sat_p: 12.0, sat_d: 9.0}
+  # Fixed-gain sliding mode (autopilot/control/smc.py): the RAC with Gamma = 0. beta and sigma0
+  # are the RAC's; K on z is the best of 50..300 N on paper-reference, S1-C1 and S2 whose control
+  # energy is within 20 % of the least (bench/tune_gains.py's rule); on the rotations K is the
+  # RAC's floor lambda, where its Lambda sits in flight (shared/docs/findings.md).
+  smc:
+    x:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    y:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
+    z:     {K: 200.0, beta: 3.0, sigma0: 3.0}
+    roll:  {K: 1.0,   beta: 1.0, sigma0: 10.0}
+    pitch: {K: 1.0,   beta: 1.0, sigma0: 10.0}
+    yaw:   {K: 8.0,   beta: 3.0, sigma0: 3.0}
+  # ArduSub 4.x's cascades (autopilot/control/ardusub.py) with ArduSub's default gains in SI;
+  # every key is optional. authority (N or N*m at output 1.0) comes from the thruster layout:
+  # here x 33.2, y 16.6, z 49.8 N, roll 6.64, pitch 7.47, yaw 9.63 N*m.
+  ardusub:
+    x:     {}
+    y:     {}
+    z:     {}
+    roll:  {}
+    pitch: {}
+    yaw:   {}
+  trajectory:
+    max_speed_m_s: 0.1
+    max_accel_m_s2: 0.05
+    max_yaw_rate_rad_s: 0.35
+    max_yaw_accel_rad_s2: 0.35
+  estimation:
+    attitude_kp: 1.0
+    attitude_ki: 0.02
+    depth_filter_hz: 2.0            # pressure-only differentiation (used when depth_accel_hz is 0)
+    depth_accel_hz: 0.6             # depth and ż from pressure aided by the accelerometer (docs/tuning.md)
+  firmware:
+    link: serial:/dev/ttyACM0:115200
+    watchdog_s: 0.5
+  gcs:
+    system_id: 1
+    links: [udpout:127.0.0.1:14550]
