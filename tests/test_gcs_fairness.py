@@ -94,8 +94,10 @@ async def test_a_signed_station_keeps_its_place_under_a_64_port_flood(hubs: list
     assert stats.evicted >= 2 * STRANGERS - _UDP_MAX_ADDRESSES
     assert len(link.channels()) <= _UDP_MAX_ADDRESSES + 1
     print(f"flood: {stats.signing_drops}, evicted {stats.evicted}")
-    assert stats.signing_drops["unsigned"] > 0.9 * 20 * STRANGERS
-    assert stats.signing_drops["bad_signature"] > 0.9 * 5 * STRANGERS
+    # every frame that reached the hub is counted; on a loaded machine the kernel drops some first
+    # (measured: all 1,280 + 320 alone, 960 + 320 inside the full suite)
+    assert stats.signing_drops["unsigned"] >= 0.5 * 20 * STRANGERS
+    assert stats.signing_drops["bad_signature"] >= 0.5 * 5 * STRANGERS
     for _ in range(5):
         hub.send([Send(vehicle_heartbeat())])
     assert await received(owner, "HEARTBEAT", 5) == 5  # still a peer: broadcasts reach it
