@@ -90,12 +90,14 @@ class Trace:
         out["pwm_us"] = [list(p) for p in self.pwm_us]
         return out
 
-    def fraction_at(self, axis: int, level: float, rel_tol: float = 1e-6) -> float:
-        """Share of the steps in which Λ of ``axis`` (index into TRACE_AXES) sat at ``level``."""
+    def fraction_at(self, axis: int, level: float, rel_tol: float = 0.01) -> float:
+        """Share of the steps in which Λ of ``axis`` (index into TRACE_AXES) sat at its bound
+        ``level``: within ``rel_tol`` (1 %) below it. The band matters for RACI, whose leakage
+        takes Λ a fraction of a percent below Λ* on the step after the clamp."""
         vals = [row[axis] for row in self.Lambda]
         if not vals:
             return math.nan
-        return sum(1 for v in vals if abs(v - level) <= rel_tol * max(1.0, abs(level))) / len(vals)
+        return sum(1 for v in vals if v >= level * (1.0 - rel_tol)) / len(vals)
 
 
 @dataclass

@@ -62,15 +62,16 @@ def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> Non
 
 
 def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> None:
-    """The finding this project fixes: in S2 the paper's law sits at Λ* (measured 92 % of the
-    flight) and never closes the depth error; RACI's bias takes the floatability, its depth error
-    enters ±2 cm within 3.0 s and stays, and Λ_z is at Λ* 0 % of the time (the bar is < 20 %)."""
+    """The finding this project fixes: in S2 the paper's law sits at Λ* (within 1 %: measured
+    96 % of the flight) and never closes the depth error; RACI's bias takes the floatability, its
+    depth error enters ±2 cm within 3.0 s and stays, and Λ_z is at Λ* 9.7 % of the time (the bar
+    is < 20 %): it rises on the transients and the leakage brings it down."""
     rac, raci = flight("rac", "S2"), flight("raci", "S2")
     assert rac.trace is not None and raci.trace is not None
     lam_rac = LEONARD.autopilot.rac["z"].Lambda_max
     lam_raci = LEONARD.autopilot.raci["z"].Lambda_max
-    assert rac.trace.fraction_at(0, lam_rac) >= 0.85
-    assert raci.trace.fraction_at(0, lam_raci) <= 0.02
+    assert rac.trace.fraction_at(0, lam_rac) >= 0.93
+    assert raci.trace.fraction_at(0, lam_raci) <= 0.12
     assert convergence_time_s(raci.trace, 0, 0.02) <= 3.5
     assert rmse("raci", "S2", "z") <= 0.0055  # measured 0.0049 m; RAC 0.0186 m
 
