@@ -71,6 +71,8 @@ def mission() -> list[MissionItem]:
 
 def test_both_stations_get_heartbeat_and_telemetry(two: Two) -> None:
     for station in (two.a, two.b):
+        # past what is queued: wait_ready's arm and disarm each sent a HEARTBEAT at once
+        station.fence()
         hb = station.wait_for("HEARTBEAT")
         assert hb.type == mav.MAV_TYPE_SUBMARINE
         assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
