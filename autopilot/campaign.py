@@ -38,10 +38,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from autopilot.allocation import axis_authority
-from autopilot.config import CONFIG_DIR, CONTROLLERS, ConfigError, PlantConfig, VehicleConfig, load_vehicle
+from autopilot.config import (
+    CONFIG_DIR,
+    CONTROLLERS,
+    ConfigError,
+    PlantConfig,
+    VehicleConfig,
+    load_vehicle,
+    read_yaml,
+)
 from autopilot.flight import fly_scenario
 from sitl.disturbances import ParameterChange
 from sitl.family import FamilySpec, load_spec, perturb, sample_family
@@ -274,16 +281,7 @@ def parse_campaign(data: object, path: str = "(inline)") -> CampaignSpec:
 
 
 def load_campaign(path: str | Path) -> CampaignSpec:
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(p, "(file)", "an existing campaign spec") from None
-    except OSError as exc:
-        raise ConfigError(p, "(file)", f"a readable file ({exc.strerror})") from None
-    except yaml.YAMLError:
-        raise ConfigError(p, "(syntax)", "valid YAML") from None
-    return parse_campaign(data, str(p))
+    return parse_campaign(read_yaml(path, "campaign spec"), str(path))
 
 
 def build_tasks(

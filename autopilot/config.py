@@ -470,11 +470,17 @@ def _check_number(
     return v
 
 
-def _read_yaml(path: Path) -> Mapping[str, Any]:
+def read_yaml(path: str | Path, what: str) -> Mapping[str, Any]:
+    """:func:`_read_yaml` for the other YAML files of the project (family and campaign specs)."""
+    return _read_yaml(Path(path), what)
+
+
+def _read_yaml(path: Path, what: str = "vehicle file") -> Mapping[str, Any]:
+    """A YAML mapping from ``path`` (a vehicle file, a family or campaign spec), or ConfigError."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(path, "(file)", "an existing vehicle file") from None
+        raise ConfigError(path, "(file)", f"an existing {what}") from None
     except OSError as exc:
         raise ConfigError(path, "(file)", f"a readable file ({exc.strerror})") from None
     try:

@@ -80,16 +80,8 @@ SPACES: dict[str, Space] = {
         "lambda_min": (0.01, 1.0, True, "A"),
         "Lambda_max": (0.2, 10.0, True, "A"),
     },
-    "raci": {
-        "beta": (0.3, 10.0, True, "1"),
-        "sigma0": (0.3, 30.0, True, "1"),
-        "Gamma": (0.5, 500.0, True, "A"),
-        "mu": (0.001, 0.2, True, "1"),
-        "lambda_min": (0.01, 1.0, True, "A"),
-        "Lambda_max": (0.2, 10.0, True, "A"),
-        "Gamma_b": (0.05, 100.0, True, "A"),
-        "leak": (0.005, 5.0, True, "1"),
-    },
+    # RACI: the RAC's gains, and its bias rate and leakage
+    "raci": {},
     "smc": {
         "K": (0.05, 10.0, True, "A"),
         "beta": (0.3, 10.0, True, "1"),
@@ -114,6 +106,11 @@ SPACES: dict[str, Space] = {
         "acc_p": (0.005, 5.0, True, "1"),
         "acc_i": (0.005, 20.0, True, "1"),
     },
+}
+SPACES["raci"] = {
+    **SPACES["rac"],
+    "Gamma_b": (0.05, 100.0, True, "A"),
+    "leak": (0.005, 5.0, True, "1"),
 }
 TIED = {"rac": {"Lambda0": "lambda_min"}, "raci": {"Lambda0": "lambda_min"}}
 """Parameters set from a searched one: Λ(0) = λ (every flight starts at the floor). A drawn λ

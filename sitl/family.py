@@ -39,10 +39,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from scipy.stats import qmc
 
-from autopilot.config import ConfigError, PlantConfig
+from autopilot.config import ConfigError, PlantConfig, read_yaml
 
 # name → (lowest allowed, highest allowed, what it means)
 DIMENSIONS: dict[str, tuple[float, float, str]] = {
@@ -155,16 +154,7 @@ def parse_spec(data: object, path: str = "(inline)") -> FamilySpec:
 
 
 def load_spec(path: str | Path) -> FamilySpec:
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(p, "(file)", "an existing family spec") from None
-    except OSError as exc:
-        raise ConfigError(p, "(file)", f"a readable file ({exc.strerror})") from None
-    except yaml.YAMLError:
-        raise ConfigError(p, "(syntax)", "valid YAML") from None
-    return parse_spec(data, str(p))
+    return parse_spec(read_yaml(path, "family spec"), str(path))
 
 
 def _columns(spec: FamilySpec, n_thrusters: int) -> list[tuple[str, int]]:
