@@ -84,57 +84,48 @@ autopilot:
   # Leonard's structure, translation gains scaled by the mass ratio
   # (13.5/28 ~ 0.5) and rotation gains by the inertia ratio (~0.25); bounds follow the T200
   # authority (~+-180 N vertical, ~+-34 N*m yaw). tau in N / N*m, earth frame.
-  rac:
-    x:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0}
-    y:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0}
-    z:     {Lambda0: 3.0, Gamma: 2500.0, sigma0: 3.0, mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 150.0}  # tuned on the SITL (docs/tuning.md)
-    roll:  {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0}
-    pitch: {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0}
-    yaw:   {Lambda0: 2.0, Gamma: 100.0,  sigma0: 2.0, mu: 0.03, gamma: 0.05, lambda_min: 2.0, beta: 3.0, Lambda_max: 6.0}   # tuned on the SITL (docs/tuning.md)
-  # RACI (autopilot/control/raci.py): the RAC plus an adaptive bias d̂ (Gamma_b, |d̂| <= bias_max)
-  # and leakage of Lambda towards its floor (leak, 1/s). bias_max is the axis' authority.
-  raci:
-    x:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
-    y:     {Lambda0: 1.0, Gamma: 100.0, sigma0: 3.0,  mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1.0, Lambda_max: 40.0, Gamma_b: 0.0, bias_max: 0.0, leak: 0.0}
-    z:     {Lambda0: 3.0, Gamma: 2500.0, sigma0: 3.0, mu: 0.01, gamma: 0.15, lambda_min: 3.0, beta: 3.0, Lambda_max: 150.0}  # tuned on the SITL (docs/tuning.md), Gamma_b: 319.2, bias_max: 159.6, leak: 0.2}
-    roll:  {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0, Gamma_b: 69.6, bias_max: 34.8, leak: 0.2}
-    pitch: {Lambda0: 0.5, Gamma: 5.0,   sigma0: 10.0, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1.0, Lambda_max: 5.0, Gamma_b: 38.4, bias_max: 19.2, leak: 0.2}
-    yaw:   {Lambda0: 2.0, Gamma: 100.0,  sigma0: 2.0, mu: 0.03, gamma: 0.05, lambda_min: 2.0, beta: 3.0, Lambda_max: 6.0}   # tuned on the SITL (docs/tuning.md), Gamma_b: 60.2, bias_max: 30.1, leak: 0.2}
-  pid:
-    x:     {kp: 20.0, ki: 1.0, kd: 15.0, i_max: 5.0}
-    y:     {kp: 20.0, ki: 1.0, kd: 15.0, i_max: 5.0}
-    z:     {kp: 200.0, ki: 30.0, kd: 75.0, i_max: 15.0}
-    roll:  {kp: 2.5, ki: 0.0, kd: 0.5, i_max: 0.5}
-    pitch: {kp: 2.5, ki: 0.0, kd: 0.5, i_max: 0.5}
-    yaw:   {kp: 8.0, ki: 0.25, kd: 3.0, i_max: 1.0}
-  npdgb:
-    x:     {kp: 20.0, kd: 15.0, sat_p: 20.0, sat_d: 20.0}
-    y:     {kp: 20.0, kd: 15.0, sat_p: 20.0, sat_d: 20.0}
-    z:     {kp: 200.0, kd: 75.0, sat_p: 60.0, sat_d: 40.0}
-    roll:  {kp: 2.5, kd: 0.5, sat_p: 2.0, sat_d: 2.0}
-    pitch: {kp: 2.5, kd: 0.5, sat_p: 2.0, sat_d: 2.0}
-    yaw:   {kp: 8.0, kd: 3.0, sat_p: 9.0, sat_d: 9.0}
-  # Fixed-gain sliding mode (autopilot/control/smc.py): the RAC with Gamma = 0. beta and sigma0
-  # are the RAC's; K on z is the best of 50..200 N on paper-reference, S1-C1 and S2 whose control
-  # energy is within 20 % of the least (bench/tune_gains.py's rule); on the rotations K is the
-  # RAC's floor lambda, where its Lambda sits in flight.
-  smc:
-    x:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
-    y:     {K: 10.0,  beta: 1.0, sigma0: 3.0}
-    z:     {K: 150.0, beta: 3.0, sigma0: 3.0}
-    roll:  {K: 0.25,  beta: 1.0, sigma0: 10.0}
-    pitch: {K: 0.25,  beta: 1.0, sigma0: 10.0}
-    yaw:   {K: 2.0,   beta: 3.0, sigma0: 2.0}
-  # ArduSub 4.x's cascades (autopilot/control/ardusub.py) with ArduSub's default gains in SI;
-  # every key is optional. authority (N or N*m at output 1.0) comes from the thruster layout:
-  # here x 112.9, y 112.9, z 159.6 N, roll 34.8, pitch 19.2, yaw 30.1 N*m.
-  ardusub:
-    x:     {}
-    y:     {}
-    z:     {}
-    roll:  {}
-    pitch: {}
-    yaw:   {}
+  rac:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
+    y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 1.705, Gamma: 377.2, sigma0: 10.92, mu: 0.001355, gamma: 0.15, lambda_min: 1.705, beta: 0.8564, Lambda_max: 170.1, delta: 0.015, epsilon: 0}
+    roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
+    pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
+    yaw:   {Lambda0: 10.41, Gamma: 8651, sigma0: 0.4359, mu: 0.1261, gamma: 0.05, lambda_min: 10.41, beta: 1.473, Lambda_max: 33.25, delta: 0.015, epsilon: 0}
+  raci:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
+    y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
+    z:     {Lambda0: 26.64, Gamma: 34982, sigma0: 2.39, mu: 0.04031, gamma: 0.15, lambda_min: 26.64, beta: 6.006, Lambda_max: 950.1, delta: 0.015, epsilon: 0, Gamma_b: 63.98, bias_max: 159.6, leak: 0.04993}
+    roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 69.6, bias_max: 34.8, leak: 0.2}
+    pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 38.4, bias_max: 19.2, leak: 0.2}
+    yaw:   {Lambda0: 15.37, Gamma: 2723, sigma0: 0.1827, mu: 0.01581, gamma: 0.05, lambda_min: 15.37, beta: 2.368, Lambda_max: 167.7, delta: 0.015, epsilon: 0, Gamma_b: 17.72, bias_max: 30.14, leak: 0.0007557}
+  pid:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
+    y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
+    z:     {kp: 1490, ki: 3060, kd: 444.3, i_max: 194}
+    roll:  {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
+    pitch: {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
+    yaw:   {kp: 41.53, ki: 3.527, kd: 12.42, i_max: 2.96}
+  npdgb:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
+    y:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
+    z:     {kp: 3536, kd: 3664, sat_p: 94.17, sat_d: 74.3}
+    roll:  {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
+    pitch: {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
+    yaw:   {kp: 74.59, kd: 4.791, sat_p: 7.308, sat_d: 2.586}
+  smc:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {K: 10, beta: 1, sigma0: 3}
+    y:     {K: 10, beta: 1, sigma0: 3}
+    z:     {K: 132.9, beta: 9.518, sigma0: 13.01}
+    roll:  {K: 0.25, beta: 1, sigma0: 10}
+    pitch: {K: 0.25, beta: 1, sigma0: 10}
+    yaw:   {K: 85.53, beta: 4.014, sigma0: 0.1287}
+  ardusub:  # autopilot tune, 2026-12-16: docs/tuning.md
+    x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
+    y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
+    z:     {pos_p: 3.756, accel_max: 1, vel_p: 19.12, vel_i: 2.577, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.2156, acc_i: 0.1679, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 159.6}
+    roll:  {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 34.8}
+    pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 19.16}
+    yaw:   {pos_p: 18.46, accel_max: 2.094, vel_p: 0.4917, vel_i: 0.01433, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.01616, acc_i: 7.279, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 30.14}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05
