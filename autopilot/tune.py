@@ -200,35 +200,18 @@ def tune(
     controller: str,
     family: FamilySpec,
     *,
-    trials: int = 30,
-    plants: int = 10,
-    check: int = 0,
-    seeds: Sequence[int] = (1,),
-    storage: str | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
-    sampler_seed: int = 0,
-    progress: bool = True,
-    axes: Sequence[str] = ("z", "yaw"),
+    **options: Any,
 ) -> dict[str, Any]:
-    """Run the search and return the record (gains per axis and how they were found)."""
+    """Run the search and return the record (gains per axis and how they were found).
+
+    ``options`` are :func:`_search`'s (trials, plants, check, seeds, storage, sampler_seed,
+    progress, axes); the local worker pool lives for the whole search and is closed after it.
+    """
     pool = None if scheduler is not None else local_pool(workers)
     try:
-        return _search(
-            config,
-            controller,
-            family,
-            trials=trials,
-            plants=plants,
-            check=check,
-            seeds=seeds,
-            storage=storage,
-            scheduler=scheduler,
-            sampler_seed=sampler_seed,
-            progress=progress,
-            axes=axes,
-            pool=pool,
-        )
+        return _search(config, controller, family, scheduler=scheduler, pool=pool, **options)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
@@ -244,14 +227,13 @@ def _search(
     check: int = 0,
     seeds: Sequence[int] = (1,),
     storage: str | None = None,
-    workers: int | None = None,
     scheduler: str | None = None,
     sampler_seed: int = 0,
     progress: bool = True,
     axes: Sequence[str] = ("z", "yaw"),
     pool: Any = None,
 ) -> dict[str, Any]:
-    """Run the search and return the record (gains per axis and how they were found)."""
+    """The search itself, on ``pool`` (local) or at ``scheduler`` (Dask)."""
     try:
         import optuna
     except ImportError:

@@ -8,11 +8,12 @@ GCS HEARTBEAT at 2 Hz whenever it waits, so the vehicle keeps it as a peer.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -325,3 +326,20 @@ def same_items(a: Sequence[MissionItem], b: Sequence[MissionItem]) -> bool:
             if not (u == v or (np.isnan(u) and np.isnan(v))):
                 return False
     return True
+
+
+@contextlib.contextmanager
+def ready_vehicle(state_dir: Path) -> Iterator[tuple[SimService, Station]]:
+    """`sim --serve` with one station connected and the vehicle ready; on exit the service must
+    still be alive and then stop cleanly (exit 0)."""
+    sim = start_sim(state_dir)
+    st = Station(sim.port, 255)
+    try:
+        st.connect()
+        st.wait_ready()
+        yield sim, st
+        assert sim.alive(), sim.output()
+    finally:
+        st.close()
+        code = sim.stop()
+    assert code == 0, sim.output()

@@ -14,7 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from autopilot.gcs.buttons import DEFAULTS, ButtonAction, ButtonFunction, JoystickButtons, next_gain
-from tests.gcs_helpers import VEHICLE_SYSTEM, SimService, Station, start_sim
+from tests.gcs_helpers import VEHICLE_SYSTEM, Station, ready_vehicle
 
 DEPTH_HOLD, MANUAL = 2, 19
 ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
@@ -33,17 +33,8 @@ def press(st: Station, *buttons: int) -> None:
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Station]:
-    sim: SimService = start_sim(tmp_path_factory.mktemp("joystick"))
-    st = Station(sim.port, 255)
-    try:
-        st.connect()
-        st.wait_ready()
+    with ready_vehicle(tmp_path_factory.mktemp("joystick")) as (_, st):
         yield st
-        assert sim.alive(), sim.output()
-    finally:
-        st.close()
-        code = sim.stop()
-    assert code == 0, sim.output()
 
 
 def test_button_mapped_to_arm_arms_and_disarm_disarms(vehicle: Station) -> None:

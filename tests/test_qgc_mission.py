@@ -28,7 +28,7 @@ from autopilot.gcs.base import Send
 from autopilot.gcs.home import Home, HomeTracker, flown_seq, from_wire, to_wire, wire_mission
 from autopilot.gcs.mission import MissionItem, VehicleLimits
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer
-from tests.gcs_helpers import VEHICLE_COMPONENT, VEHICLE_SYSTEM, SimService, Station, start_sim
+from tests.gcs_helpers import VEHICLE_COMPONENT, VEHICLE_SYSTEM, SimService, Station, ready_vehicle
 
 PLANNED_HOME = (43.6118, 3.8771, 35.0)  # a map click: lat, lon, terrain altitude AMSL (m)
 
@@ -120,17 +120,8 @@ class QgcPlanManager:
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimService, Station]]:
-    sim = start_sim(tmp_path_factory.mktemp("qgc_mission"))
-    st = Station(sim.port, 255)
-    try:
-        st.connect()
-        st.wait_ready()
+    with ready_vehicle(tmp_path_factory.mktemp("qgc_mission")) as (sim, st):
         yield sim, st
-        assert sim.alive(), sim.output()
-    finally:
-        st.close()
-        code = sim.stop()
-    assert code == 0, sim.output()
 
 
 def test_qgc_upload_keeps_home_and_download_gives_it_back_at_0(vehicle: tuple[SimService, Station]) -> None:

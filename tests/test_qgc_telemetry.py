@@ -14,7 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from autopilot.gcs.telemetry import TelemetryScheduler, TelemetrySnapshot
-from tests.gcs_helpers import SimService, Station, start_sim, waypoint
+from tests.gcs_helpers import Station, ready_vehicle, waypoint
 
 PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
 DEPTH_HOLD, MANUAL, GUIDED = 2, 19, 4
@@ -22,17 +22,8 @@ DEPTH_HOLD, MANUAL, GUIDED = 2, 19, 4
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Station]:
-    sim: SimService = start_sim(tmp_path_factory.mktemp("qgc_telemetry"))
-    st = Station(sim.port, 255)
-    try:
-        st.connect()
-        st.wait_ready()
+    with ready_vehicle(tmp_path_factory.mktemp("qgc_telemetry")) as (_, st):
         yield st
-        assert sim.alive(), sim.output()
-    finally:
-        st.close()
-        code = sim.stop()
-    assert code == 0, sim.output()
 
 
 def test_global_position_int_carries_minus_depth_in_mm(vehicle: Station) -> None:
