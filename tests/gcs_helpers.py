@@ -343,3 +343,27 @@ def ready_vehicle(state_dir: Path) -> Iterator[tuple[SimService, Station]]:
         st.close()
         code = sim.stop()
     assert code == 0, sim.output()
+
+
+def watch_mission(listener: Any, timeout_s: float = 120.0) -> tuple[list[int], float | None, float | None]:
+    """Follow a flying mission on a pymavlink listener until 2 s after "Mission complete":
+    the MISSION_ITEM_REACHED seqs in order, the last depth (LOCAL_POSITION_NED z) and when the
+    mission completed (monotonic s; None if it did not within ``timeout_s``)."""
+    reached: list[int] = []
+    depth_m = done_at = None
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        m = listener.recv_match(
+            type=["MISSION_ITEM_REACHED", "LOCAL_POSITION_NED", "STATUSTEXT"], blocking=True, timeout=1
+        )
+        if m is None:
+            continue
+        if m.get_type() == "MISSION_ITEM_REACHED" and (not reached or reached[-1] != m.seq):
+            reached.append(m.seq)
+        elif m.get_type() == "LOCAL_POSITION_NED":
+            depth_m = m.z
+        elif m.get_type() == "STATUSTEXT" and "Mission complete" in m.text:
+            done_at = time.monotonic()
+        if done_at is not None and time.monotonic() - done_at > 2.0:
+            break
+    return reached, depth_m, done_at

@@ -23,6 +23,7 @@ from pymavlink import mavutil
 
 from autopilot.config import load_vehicle
 from autopilot.gcs.params import build_param_table
+from tests.gcs_helpers import watch_mission
 from tests.helpers import Proc, free_udp_port
 
 MAVPROXY = shutil.which("mavproxy.py")
@@ -96,24 +97,7 @@ def test_mavproxy_flies_a_mission_and_keeps_a_gain(tmp_path: Path) -> None:
         mp.send("arm throttle")
         mp.wait_for("ARMED", 20)
         mp.send("mode AUTO")
-        reached: list[int] = []
-        depth_m = None
-        end = time.monotonic() + 120
-        done_at = None
-        while time.monotonic() < end:
-            m = listener.recv_match(
-                type=["MISSION_ITEM_REACHED", "LOCAL_POSITION_NED", "STATUSTEXT"], blocking=True, timeout=1
-            )
-            if m is None:
-                continue
-            if m.get_type() == "MISSION_ITEM_REACHED" and (not reached or reached[-1] != m.seq):
-                reached.append(m.seq)
-            elif m.get_type() == "LOCAL_POSITION_NED":
-                depth_m = m.z
-            elif m.get_type() == "STATUSTEXT" and "Mission complete" in m.text:
-                done_at = time.monotonic()
-            if done_at is not None and time.monotonic() - done_at > 2.0:
-                break
+        reached, depth_m, done_at = watch_mission(listener)
         assert reached == [1, 2, 3, 5, 6]  # every NAV item, ArduSub-numbered (4 is CONDITION_YAW)
         assert done_at is not None
         assert depth_m is not None and abs(depth_m - LAST_DEPTH_M) <= 0.05

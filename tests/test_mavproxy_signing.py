@@ -14,7 +14,6 @@ import os
 import re
 import shutil
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -24,6 +23,7 @@ from pymavlink import mavutil
 
 from autopilot.gcs.signing import passphrase_to_key
 from autopilot.gcs.signing_files import write_key_file
+from tests.gcs_helpers import watch_mission
 from tests.helpers import Proc, free_udp_port
 from tests.test_mavproxy import LAST_DEPTH_M, MISSION, PARAM_COUNT
 
@@ -79,24 +79,7 @@ def test_mavproxy_with_signing_setup_flies_the_mission(tmp_path: Path) -> None:
         mp.send("arm throttle")
         mp.wait_for("ARMED", 20)
         mp.send("mode AUTO")
-        reached: list[int] = []
-        depth_m = None
-        done_at = None
-        end = time.monotonic() + 120
-        while time.monotonic() < end:
-            m = listener.recv_match(
-                type=["MISSION_ITEM_REACHED", "LOCAL_POSITION_NED", "STATUSTEXT"], blocking=True, timeout=1
-            )
-            if m is None:
-                continue
-            if m.get_type() == "MISSION_ITEM_REACHED" and (not reached or reached[-1] != m.seq):
-                reached.append(m.seq)
-            elif m.get_type() == "LOCAL_POSITION_NED":
-                depth_m = m.z
-            elif m.get_type() == "STATUSTEXT" and "Mission complete" in m.text:
-                done_at = time.monotonic()
-            if done_at is not None and time.monotonic() - done_at > 2.0:
-                break
+        reached, depth_m, _ = watch_mission(listener)
         assert reached == [1, 2, 3, 5, 6]  # ArduSub numbering: home is 0
         assert depth_m is not None and abs(depth_m - LAST_DEPTH_M) <= 0.05
     finally:
