@@ -500,6 +500,8 @@ def cli(args: Any) -> int:
     """`autopilot campaign SPEC`: exit 0 when every run is in the results, 2 for a bad spec."""
     import sys
 
+    from autopilot.cli_checks import UsageError, ensure_dir
+
     try:
         spec = load_campaign(args.spec)
         if args.n is not None:
@@ -518,9 +520,9 @@ def cli(args: Any) -> int:
         return 2
     out = Path(args.out) if args.out else Path("campaigns") / Path(spec.path).stem
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"autopilot: error: --out {out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
+        ensure_dir("--out", out)
+    except UsageError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
         return 2
     total = spec.n + 1
     print(

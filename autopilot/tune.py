@@ -544,6 +544,7 @@ def cli(args: Any) -> int:
     import sys
 
     from autopilot.campaign import _resolve_family
+    from autopilot.cli_checks import UsageError, ensure_dir
     from autopilot.config import ConfigError, load_vehicle
     from sitl.family import load_spec
 
@@ -558,9 +559,9 @@ def cli(args: Any) -> int:
         return 2
     out = Path(args.out)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"autopilot: error: --out {out}: cannot create the folder ({exc.strerror})", file=sys.stderr)
+        ensure_dir("--out", out)
+    except UsageError as exc:
+        print(f"autopilot: error: {exc}", file=sys.stderr)
         return 2
     storage = args.storage or f"sqlite:///{(out / 'optuna.sqlite3').resolve()}"
     try:
