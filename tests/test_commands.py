@@ -20,6 +20,7 @@ from autopilot.gcs.commands import (
     SpeedKind,
     YawTarget,
     autopilot_version_message,
+    package_version,
     vehicle_capabilities,
     version_number,
 )
@@ -629,6 +630,11 @@ def test_capabilities_are_honest() -> None:
         ("2.0.0rc1", 0x020000C0),
         ("1.4.0b2", 0x010400 << 8 | 128),
         ("0.2.0.dev3", 0x00020000),
+        ("0.1.0.dev0", 0x00010000),  # DEV: QGC does not compare it with ArduSub's stable release
+        ("1.0.0a1", 0x01000040),
+        ("1.0.0a1.dev2", 0x01000000),
+        ("1.0.0.post1", 0x010000FF),
+        ("1.0.0+local.abc", 0x010000FF),  # a local label is no pre-release ("a", "b" in it)
         ("garbage", 0),
     ],
 )
@@ -642,3 +648,5 @@ def test_autopilot_version_message() -> None:
     assert a.capabilities == DEFAULT_CAPABILITIES and a.flight_sw_version == 0x010203FF
     assert a.uid != 0 and a.uid != b.uid  # two vehicles can be told apart
     assert autopilot_version_message(1).flight_sw_version != 0  # from the installed package
+    # the installed package is a development version: the type byte says DEV (§8 of qgc-ardusub.md)
+    assert autopilot_version_message(1).flight_sw_version & 0xFF == version_number(package_version()) & 0xFF

@@ -208,7 +208,28 @@ def vehicle_capabilities(
 
 DEFAULT_CAPABILITIES = vehicle_capabilities()
 
-_VERSION_TYPES = (("dev", 0), ("rc", 192), ("b", 128), ("a", 64))
+FIRMWARE_VERSION_TYPE_DEV = 0
+FIRMWARE_VERSION_TYPE_ALPHA = 64
+FIRMWARE_VERSION_TYPE_BETA = 128
+FIRMWARE_VERSION_TYPE_RC = 192
+FIRMWARE_VERSION_TYPE_OFFICIAL = 255
+_PRE_RELEASE_TYPES = {
+    "a": FIRMWARE_VERSION_TYPE_ALPHA,
+    "alpha": FIRMWARE_VERSION_TYPE_ALPHA,
+    "b": FIRMWARE_VERSION_TYPE_BETA,
+    "beta": FIRMWARE_VERSION_TYPE_BETA,
+    "c": FIRMWARE_VERSION_TYPE_RC,
+    "rc": FIRMWARE_VERSION_TYPE_RC,
+    "pre": FIRMWARE_VERSION_TYPE_RC,
+    "preview": FIRMWARE_VERSION_TYPE_RC,
+}
+_PEP440 = re.compile(
+    r"v?(\d+)(?:\.(\d+))?(?:\.(\d+))?(?:\.\d+)*"  # release (a 4th number and beyond are dropped)
+    r"(?:[-_.]?(alpha|beta|preview|pre|rc|a|b|c)[-_.]?\d*)?"  # pre-release
+    r"(?:(?:-\d+)|(?:[-_.]?(?:post|rev|r)[-_.]?\d*))?"  # post-release: still that release
+    r"(?:[-_.]?(dev)[-_.]?\d*)?"  # development release
+    r"(?:\+[a-z0-9.]+)?$"  # local label: a build of the version before it
+)
 
 
 def package_version() -> str:
@@ -219,17 +240,24 @@ def package_version() -> str:
 
 
 def version_number(version: str) -> int:
-    """``"1.2.3"`` → flight_sw_version: major, minor, patch, FIRMWARE_VERSION_TYPE, one byte each."""
-    m = re.match(r"(\d+)(?:\.(\d+))?(?:\.(\d+))?(.*)", version.strip())
+    """A PEP 440 version → flight_sw_version: major, minor, patch, FIRMWARE_VERSION_TYPE, a byte each.
+
+    The type byte is what QGroundControl reads (``Vehicle::firmwareVersionType``): a ``.devN``
+    version is DEV, ``aN`` ALPHA, ``bN`` BETA, ``rcN`` RC, a final (or post) release OFFICIAL. Only
+    OFFICIAL makes QGC compare against ArduSub's latest stable release ("Vehicle is not running
+    latest stable firmware!"). Not a version: 0.
+    """
+    m = _PEP440.match(version.strip().lower())
     if m is None:
         return 0
     major, minor, patch = (min(int(g or 0), 255) for g in m.groups()[:3])
-    suffix = m.group(4).lower()
-    kind = 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
-    for tag, value in _VERSION_TYPES:
-        if tag in suffix:
-            kind = value
-            break
+    pre, dev = m.group(4), m.group(5)
+    if dev is not None:
+        kind = FIRMWARE_VERSION_TYPE_DEV
+    elif pre is not None:
+        kind = _PRE_RELEASE_TYPES[pre]
+    else:
+        kind = FIRMWARE_VERSION_TYPE_OFFICIAL
     return (major << 24) | (minor << 16) | (patch << 8) | kind
 
 
