@@ -20,6 +20,15 @@ passively stable ROV a few degrees of pitch matter less than depth, and a pitch 
 cancels a shifted centre of gravity must not take the vertical thrusters away from depth (or
 freeze depth's adaptation through its saturation flag). With every axis on one level this is
 the uniform scaling above.
+
+A degraded layout (a dead or weak thruster, ``health_scaled``) may leave fewer than 6
+independent axes. With ``allow_lost_axes`` the allocator then serves the axes that
+``controllable_axes`` keeps, taken greedily in priority order (level 0 before level 1; z, yaw,
+x, y, roll, pitch within a level), with the pseudo-inverse of those rows of T alone; the other
+axes are *lost*: their demand is dropped (reported ``saturated`` whenever it is not zero) and
+they get whatever the kept axes' thrust happens to give them. On Leonard without a vertical
+thruster, z and roll are kept and pitch is lost (the two vertical thrusters left cannot pitch
+without heaving).
 """
 
 from __future__ import annotations
@@ -48,6 +57,48 @@ class AllocationResult:
     """(6,) bool: axes whose demanded component could not be delivered in full."""
 
 
+KEEP_ORDER: tuple[int, ...] = (2, 5, 0, 1, 3, 4)
+"""Within a priority level, the axes a degraded layout keeps first: depth and heading (what a
+tethered ROV without a position fix holds), then surge, sway, roll, pitch."""
+AXIS_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def health_scaled(T: np.ndarray, health: np.ndarray | list[float] | tuple[float, ...]) -> np.ndarray:
+    """T · diag(h): the effectiveness of thrusters that deliver h_i (0..1) of their nominal thrust.
+
+    The allocator's variable stays the *nominal* thrust g_i that the thrust curve is inverted
+    for (a thruster at health h gives h · g_i), so its limits stay the curve's and the minimum
+    of Σ g_i² weights each thruster by its health: f = H² Tᵀ (T H² Tᵀ)⁻¹ τ in delivered thrust.
+    A dead thruster (h = 0) is a zero column and always gets g = 0 (neutral PWM). Non-finite
+    health counts as 0; health is clipped to [0, 1].
+    """
+    T = np.asarray(T, dtype=float)
+    h = np.asarray(health, dtype=float).reshape(-1)
+    if h.shape != (T.shape[1],):
+        raise ValueError(f"health must have one value per thruster ({T.shape[1]}), got {h.shape}")
+    h = np.clip(np.where(np.isfinite(h), h, 0.0), 0.0, 1.0)
+    return T * h[np.newaxis, :]
+
+
+def controllable_axes(T: np.ndarray, priority: tuple[int, ...] | None = None) -> tuple[bool, ...]:
+    """Which of the 6 axes (x y z roll pitch yaw) the thrusters of T can drive independently.
+
+    Greedy in priority order (level 0 first, ``KEEP_ORDER`` within a level): an axis is kept
+    when its row of T is independent of the rows kept before it. The number kept is rank(T);
+    with a full rank T every axis is kept.
+    """
+    T = np.asarray(T, dtype=float)
+    levels = (0,) * 6 if priority is None else tuple(priority)
+    order = sorted(range(6), key=lambda i: (levels[i], KEEP_ORDER.index(i)))
+    kept: list[int] = []
+    scale = max(1.0, float(np.max(np.abs(T)))) if T.size else 1.0
+    for i in order:
+        trial = [*kept, i]
+        if int(np.linalg.matrix_rank(T[trial, :], tol=_RANK_TOL * scale)) == len(trial):
+            kept.append(i)
+    return tuple(i in kept for i in range(6))
+
+
 class Allocator:
     """Pseudo-inverse allocation with direction-preserving scaling."""
 
@@ -57,6 +108,8 @@ class Allocator:
         f_min_n: np.ndarray,
         f_max_n: np.ndarray,
         priority: tuple[int, ...] | None = None,
+        *,
+        allow_lost_axes: bool = False,
     ) -> None:
         T = np.array(T, dtype=float)
         if T.ndim != 2 or T.shape[0] != 6:
@@ -65,7 +118,7 @@ class Allocator:
         if not np.all(np.isfinite(T)):
             raise ValueError("effectiveness matrix has non-finite entries")
         rank = int(np.linalg.matrix_rank(T, tol=_RANK_TOL))
-        if rank < 6:
+        if rank < 6 and not allow_lost_axes:
             raise ValueError(
                 f"effectiveness matrix (6×{n}) has rank {rank}: the thrusters cannot act on all 6 DOF"
             )
@@ -75,8 +128,17 @@ class Allocator:
             raise ValueError("thrust limits must be finite")
         if not (np.all(f_min < 0.0) and np.all(f_max > 0.0)):
             raise ValueError("thrust limits must satisfy f_min < 0 < f_max for every thruster")
+        levels = (0,) * 6 if priority is None else tuple(int(p) for p in priority)
+        if len(levels) != 6 or any(p not in (0, 1) for p in levels):
+            raise ValueError(f"priority must give level 0 or 1 for each of the 6 axes, got {priority!r}")
         self.T = T
-        self.T_pinv = T.T @ np.linalg.inv(T @ T.T)
+        self.controllable: tuple[bool, ...] = (True,) * 6 if rank == 6 else controllable_axes(T, levels)
+        """axes the thrusters drive independently; the others are lost (their demand dropped)."""
+        kept = [i for i in range(6) if self.controllable[i]]
+        self.T_pinv = np.zeros((n, 6))
+        if kept:
+            T_k = T[kept, :]
+            self.T_pinv[:, kept] = T_k.T @ np.linalg.inv(T_k @ T_k.T)
         self.f_min_n = f_min
         self.f_max_n = f_max
         self.n = n
@@ -84,9 +146,7 @@ class Allocator:
         self._Tp_rows = self.T_pinv.tolist()
         self._lo = f_min.tolist()
         self._hi = f_max.tolist()
-        levels = (0,) * 6 if priority is None else tuple(int(p) for p in priority)
-        if len(levels) != 6 or any(p not in (0, 1) for p in levels):
-            raise ValueError(f"priority must give level 0 or 1 for each of the 6 axes, got {priority!r}")
+        self._lost = [i for i in range(6) if not self.controllable[i]]
         self.priority = levels
         self._low = [i for i in range(6) if levels[i] == 1]
         self.blocks = decoupled_blocks(self.T_pinv)
@@ -139,7 +199,15 @@ class Allocator:
             tol = 1e-9 * max(1.0, max(abs(x) for x in tl))
             return AllocationResult(f_arr, achieved, s, np.abs(t - achieved) > tol)
         f_arr = np.array(f)
-        return AllocationResult(f_arr, self.T @ f_arr, 1.0, np.zeros(6, dtype=bool))
+        saturated = np.zeros(6, dtype=bool)
+        for i in self._lost:
+            saturated[i] = tl[i] != 0.0
+        return AllocationResult(f_arr, self.T @ f_arr, 1.0, saturated)
+
+    @property
+    def lost_axes(self) -> tuple[str, ...]:
+        """Names of the axes the thrusters cannot drive independently (empty when fully actuated)."""
+        return tuple(AXIS_NAMES[i] for i in self._lost)
 
     def _pinv(self, t: list[float]) -> list[float]:
         t0, t1, t2, t3, t4, t5 = t

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.allocation import Allocator
+from autopilot.allocation import Allocator, health_scaled
 from autopilot.config import AXES, VehicleConfig
 from autopilot.control import make_controller
 from autopilot.estimation import Estimator, StateEstimate
@@ -61,6 +61,9 @@ class ControlCore:
         self.curve = ThrustCurve(thr.curve, thr.pwm)
         n = thr.count
         self.T = thr.effectiveness_matrix()
+        self.health = np.ones(n)
+        """per thruster, 0 (dead) … 1 (nominal): what the allocator believes each delivers."""
+        self._f_limits_n = (np.full(n, self.curve.f_min_n), np.full(n, self.curve.f_max_n))
         self.allocator = self._build_allocator(np.full(n, self.curve.f_min_n), np.full(n, self.curve.f_max_n))
         self.neutral_pwm: tuple[int, ...] = tuple(round(thr.pwm.neutral_us) for _ in range(n))
         self.pwm_min_us = float(thr.pwm.min_us)
@@ -119,10 +122,32 @@ class ControlCore:
         self.pwm_min_us = lo
         self.pwm_max_us = hi
 
+    def set_thruster_health(self, health: Sequence[float]) -> tuple[str, ...]:
+        """Rebuild the allocation over the thrusters weighted by ``health`` (0 dead … 1 nominal,
+        one per thruster; non-finite counts as 0) and return the axes lost (empty: all 6 held).
+
+        Raises ValueError, changing nothing, for the wrong number of values.
+        """
+        h = np.asarray([float(x) for x in health], dtype=float)
+        if h.shape != self.health.shape:
+            raise ValueError(f"expected {self.health.size} thruster health values, got {h.size}")
+        h = np.clip(np.where(np.isfinite(h), h, 0.0), 0.0, 1.0)
+        self.health = h
+        self.allocator = self._build_allocator(*self._f_limits_n)
+        return self.allocator.lost_axes
+
     def _build_allocator(self, f_min_n: np.ndarray, f_max_n: np.ndarray) -> Allocator:
-        """The allocator for per-thruster thrust limits (N); the one place it is constructed."""
+        """The allocator for per-thruster thrust limits (N) and health; the one place it is
+        constructed. The limits are on the nominal thrust the curve is inverted for."""
+        self._f_limits_n = (f_min_n, f_max_n)
         low = self.vehicle.autopilot.low_priority_axes
-        return Allocator(self.T, f_min_n, f_max_n, priority=tuple(int(a in low) for a in AXES))
+        return Allocator(
+            health_scaled(self.T, self.health),
+            f_min_n,
+            f_max_n,
+            priority=tuple(int(a in low) for a in AXES),
+            allow_lost_axes=bool(np.any(self.health < 1.0)),  # a healthy layout must be full rank
+        )
 
     # -- the step ----------------------------------------------------------------------------
 

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from autopilot.config import AXES
 from autopilot.core import StepResult
+from autopilot.gcs.accel_cal import AccelCalibration, AccelCalResult
 from autopilot.gcs.arming import PrearmInputs, arm_decision
 from autopilot.gcs.base import MAVLinkMessage, Peer, Send, statustext
 from autopilot.gcs.buttons import MODE_OF, ButtonAction, ButtonFunction, JoystickButtons, next_gain
@@ -38,6 +39,7 @@ from autopilot.gcs.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonit
 from autopilot.gcs.ftp import FtpServer
 from autopilot.gcs.home import Home, HomeTracker, flown_seq, wire_seq
 from autopilot.gcs.identity import GcsGate
+from autopilot.gcs.linkquality import LinkCounters, LinkQualityMonitor
 from autopilot.gcs.mission import VehicleLimits, save_mission
 from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, MissionServer, SetCurrent
 from autopilot.gcs.modes import MavResult, Mode, VehicleFacts, forced_mode, request_mode
@@ -50,7 +52,7 @@ from autopilot.guidance import Setpoint
 from autopilot.mission_runner import CurrentChanged, ItemReached, MissionFinished
 from autopilot.vehicle import Vehicle
 from firmware_bridge.link import LinkHealth
-from firmware_bridge.messages import ImuSample, PressureSample
+from firmware_bridge.messages import FirmwareStatus, ImuSample, PressureSample
 
 log = logging.getLogger("autopilot.groundstation")
 
@@ -168,11 +170,19 @@ class GroundStation:
         self.failsafe = FailsafeMonitor(FailsafeParams(**store.failsafe_kwargs()))
         self.firmware = FirmwareTimes()
         self.firmware_health: LinkHealth | None = None
-        """the firmware link's counters (set by the service), for SYS_STATUS drop_rate_comm."""
+        """the firmware link's counters (set by the service), for the link quality."""
+        self.link_quality = LinkQualityMonitor()
+        """loss and CRC-error rates of the firmware link, and its warning (autopilot.gcs.linkquality)."""
+        self.commands_sent = 0
+        """commands written to the firmware: one per :meth:`after_step`."""
         self.gcs_last_s: float | None = None
         self.pilot_last_s: float | None = None
         self._now_s = 0.0
         self._outbox: list[Send] = []
+        self._pilot_armed_s: float | None = None
+        """the last MANUAL_CONTROL heard while armed (the pilot-input failsafe's clock)."""
+        self._accel_cal: tuple[AccelCalibration, Peer] | None = None
+        """the simple accelerometer calibration running, and who asked for it."""
         self.apply_all_params()
 
     def _param(self, name: str, default: float) -> float:
@@ -185,8 +195,18 @@ class GroundStation:
         self.firmware.link_s = now_s
         if isinstance(msg, ImuSample):
             self.firmware.imu_s = now_s
+            if self._accel_cal is not None:
+                self._feed_accel_cal(msg)
         elif isinstance(msg, PressureSample):
             self.firmware.pressure_s = now_s
+        elif isinstance(msg, FirmwareStatus) and self.firmware_health is not None:
+            h = self.firmware_health
+            counters = LinkCounters(
+                h.samples, h.gaps, h.frames, h.crc_errors, self.commands_sent,
+                msg.commands_received, msg.crc_errors,
+            )  # fmt: skip
+            for t in self.link_quality.update(counters):
+                self._say(t.text, t.severity)
 
     def handle(self, msg: MAVLinkMessage, peer: Peer, now_s: float) -> list[Send]:
         """One message from a ground station."""
@@ -211,6 +231,7 @@ class GroundStation:
         if kind == "MANUAL_CONTROL":
             if msg.target in (0, self.system_id):
                 self.pilot_last_s = now_s
+                self._pilot_armed_s = now_s if self.vehicle.armed else None
                 self.vehicle.set_pilot_input(msg.x, msg.y, msg.z, msg.r)
                 before = (self.vehicle.armed, self.vehicle.mode)
                 for action in self.buttons.update(msg.buttons):
@@ -280,6 +301,7 @@ class GroundStation:
 
     def after_step(self, result: StepResult) -> list[Send]:
         """Mission progress of the step just flown, as MISSION_ITEM_REACHED / MISSION_CURRENT."""
+        self.commands_sent += 1  # the service calls this once per command written
         out: list[Send] = []
         for ev in self.vehicle.take_events():
             if isinstance(ev, ItemReached):
@@ -319,17 +341,32 @@ class GroundStation:
                     v.trajectory.set_limits(v.trajectory_limits)  # from the next move on
             elif group == "failsafe":
                 self.failsafe.set_params(FailsafeParams(**s.failsafe_kwargs()))
+                v.pilot_params = replace(v.pilot_params, timeout_s=self._pilot_timeout_s())
             elif group == "motors":
                 v.core.direction[:] = s.motor_directions()
                 v.core.set_pwm_limits(s.get("MOT_PWM_MIN"), s.get("MOT_PWM_MAX"))
+                v.set_thruster_health(s.motor_health())  # the lost axes go out with _drain
             elif group == "pilot":
                 v.pilot_params = PilotParams(
-                    gain=self._param("PILOT_GAIN", 0.5), speed_z_m_s=self._param("PILOT_SPEED_Z", 0.25)
+                    gain=self._param("PILOT_GAIN", 0.5),
+                    speed_z_m_s=self._param("PILOT_SPEED_Z", 0.25),
+                    timeout_s=self._pilot_timeout_s(),
                 )
                 # MAX_DEPTH bounds the vehicle's holds, mission validation and guided targets
                 v.max_depth_m = self._max_depth_m()
                 self.limits = replace(self.limits, max_depth_m=v.max_depth_m)
                 self.missions.limits = self.limits
+
+        if any(n.startswith("INS_ACCOFFS_") for n in names) and "INS_ACCOFFS_X" in s:
+            v.core.estimator.accel_offset_m_s2 = (
+                s.get("INS_ACCOFFS_X"),
+                s.get("INS_ACCOFFS_Y"),
+                s.get("INS_ACCOFFS_Z"),
+            )
+
+    def _pilot_timeout_s(self) -> float:
+        """The sticks go neutral after 1 s without MANUAL_CONTROL, sooner if FS_PILOT_TIMEOUT is."""
+        return min(PilotParams().timeout_s, self.failsafe.params.fs_pilot_timeout)
 
     def _max_depth_m(self) -> float:
         """MAX_DEPTH, never beyond the vehicle file's rating."""
@@ -461,7 +498,10 @@ class GroundStation:
             pressure_last_s=self.firmware.pressure_s,
             leak=bool(st.leak) if st is not None else False,
             battery_v=st.voltage_v if st is not None else None,
+            pilot_last_s=self._pilot_armed_s if self.vehicle.armed else None,
         )
+        if not self.vehicle.armed:
+            self._pilot_armed_s = None  # only input heard since arming counts
         out: list[Send] = []
         for ev in self.failsafe.update(now_s, inputs):
             out.append(Send(ev.statustext()))
@@ -613,6 +653,59 @@ class GroundStation:
         self._say("Calibrating depth at the surface", mav.MAV_SEVERITY_INFO)
         return MavResult.ACCEPTED
 
+    def start_accel_calibration(self, peer: Peer) -> MavResult:
+        if self._accel_cal is not None:
+            self._say("Accel calibration already running", mav.MAV_SEVERITY_WARNING)
+            return MavResult.TEMPORARILY_REJECTED
+        if not self._fresh(self.firmware.imu_s):
+            self._say("Accel calibration: no IMU samples", mav.MAV_SEVERITY_WARNING)
+            return MavResult.FAILED
+        self._accel_cal = (AccelCalibration(self.vehicle.core.estimator.gravity_m_s2), peer)
+        self._say("Accel calibration: hold the vehicle level, still", mav.MAV_SEVERITY_INFO)
+        return MavResult.IN_PROGRESS
+
+    def _feed_accel_cal(self, imu: ImuSample) -> None:
+        """One raw IMU sample into the running calibration; at its end the offsets go into
+        INS_ACCOFFS_X/Y/Z (saved, applied to the estimator, PARAM_VALUE to every station), then
+        the result as STATUSTEXT and the final COMMAND_ACK to the station that asked."""
+        assert self._accel_cal is not None
+        cal, peer = self._accel_cal
+        if self.vehicle.armed:
+            result: AccelCalResult | None = AccelCalResult(False, None, "Accel calibration FAILED: armed")
+        else:
+            result = cal.feed(imu.accel_m_s2)
+        if result is None:
+            return
+        self._accel_cal = None
+        ok = result.ok and result.offsets_m_s2 is not None
+        if ok and result.offsets_m_s2 is not None:
+            names = [f"INS_ACCOFFS_{a}" for a in "XYZ"]
+            for name, value in zip(names, result.offsets_m_s2, strict=True):
+                r = self.store.set(name, value)
+                if not r.ok:
+                    ok = False
+                    self._say(f"{name}: {r.reason}"[:50], mav.MAV_SEVERITY_WARNING)
+                elif not r.persisted:
+                    self._say(f"{name} not saved: {r.save_error}"[:50], mav.MAV_SEVERITY_WARNING)
+            self.apply_pending_params()
+            count = len(self.store)
+            for name in names:
+                value = mav.MAVLink_param_value_message(
+                    name.encode("ascii"),
+                    float(self.store.get(name)),
+                    mav.MAV_PARAM_TYPE_REAL32,
+                    count,
+                    self.store.index_of(name),
+                )
+                self._outbox.append(Send(value))
+        log.info("accelerometer calibration: %s", result.text)
+        self._say(result.text, mav.MAV_SEVERITY_INFO if ok else mav.MAV_SEVERITY_WARNING)
+        result_code = MavResult.ACCEPTED if ok else MavResult.FAILED
+        ack = mav.MAVLink_command_ack_message(
+            mav.MAV_CMD_PREFLIGHT_CALIBRATION, int(result_code), 0, 0, peer[0], peer[1]
+        )
+        self._outbox.append(Send(ack, to=peer))
+
     # -- telemetry --------------------------------------------------------------------------------
 
     def snapshot(self) -> TelemetrySnapshot:
@@ -684,7 +777,9 @@ class GroundStation:
             depth_m=eta[2],
             lat_lon_deg=self._lat_lon(eta) if est is not None and est.position_valid else None,
             panel_values={"PilotGain": v.pilot_params.gain},
-            firmware_link_drop_rate=self._drop_rate_cpct(),
+            firmware_link_drop_rate=round(10000 * self.link_quality.quality.loss),
+            errors_comm=self.firmware_health.crc_errors if self.firmware_health is not None else 0,
+            link_quality=self.link_quality.quality if self.link_quality.reports > 1 else None,
             errors_count=(
                 self.signing_drops(),
                 sum(self.gate.refused.values()),
@@ -692,13 +787,6 @@ class GroundStation:
                 0,
             ),
         )
-
-    def _drop_rate_cpct(self) -> int:
-        """Samples lost on the firmware link (gaps in its timestamps), in c% (SYS_STATUS)."""
-        h = self.firmware_health
-        if h is None or h.samples + h.gaps == 0:
-            return 0
-        return min(10000, round(10000 * h.gaps / (h.samples + h.gaps)))
 
     # -- home -----------------------------------------------------------------------------------
 
@@ -818,5 +906,7 @@ class GroundStation:
         self._outbox.append(Send(statustext(text, severity)))
 
     def _drain(self) -> list[Send]:
+        for text, severity in self.vehicle.take_notices():  # sensor faults, lost axes
+            self._say(text, severity)
         out, self._outbox = self._outbox, []
         return out

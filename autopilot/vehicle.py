@@ -42,12 +42,18 @@ from autopilot.mission_runner import (
     NewSetpoint,
     RunnerEvent,
 )
+from autopilot.sensor_health import SensorMonitor
 from firmware_bridge.messages import (
     FirmwareStatus,
     ImuSample,
     PositionSample,
     PressureSample,
 )
+
+SEVERITY_WARNING = 4
+"""MAV_SEVERITY_WARNING, for :meth:`Vehicle.take_notices` (this module stays free of pymavlink)."""
+SEVERITY_INFO = 6
+NAN3 = (math.nan, math.nan, math.nan)
 
 TRAJECTORY_MODES = (Mode.AUTO, Mode.GUIDED, Mode.SURFACE)
 HOLD_MODES = (Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSHOLD)
@@ -118,6 +124,12 @@ class Vehicle:
         self._speed_m_s: float | None = None
         self._reached: list[int] = []
         self._queued_guided: Setpoint | None = None
+        self.sensor_monitor = SensorMonitor(gravity_m_s2=self.core.estimator.gravity_m_s2)
+        """frozen, dead or implausible sensors (autopilot.sensor_health), judged each sample."""
+        self.notices: list[tuple[str, int]] = []
+        """(text ≤ 50 characters, MAV_SEVERITY) for the ground station's STATUSTEXT."""
+        self.lost_axes: tuple[str, ...] = ()
+        """axes the thrusters can no longer drive independently (MOT_n_HEALTH), empty: all 6."""
 
     # -- firmware input --------------------------------------------------------------------
 
@@ -213,6 +225,35 @@ class Vehicle:
         now = self.last.time_s if self.last is not None else 0.0
         self._motor_test = MotorTestRun(first, count, round(pwm_us), now + duration_s)
 
+    def set_thruster_health(self, health: Sequence[float]) -> tuple[str, ...]:
+        """Rebuild the allocation over the thrusters weighted by ``health`` (0 dead … 1 healthy)
+        and say, when it changed, which thrusters are degraded and which axes are lost; the
+        controller keeps flying the axes that are left. Returns the lost axes."""
+        before = self.core.health.copy()
+        lost = self.core.set_thruster_health(health)
+        h = self.core.health
+        if not np.array_equal(before, h):
+            degraded = [(i + 1, float(x)) for i, x in enumerate(h.tolist()) if x < 1.0]
+            dead = ",".join(str(n) for n, x in degraded if x == 0.0)
+            weak = ",".join(f"{n}@{round(100 * x)}%" for n, x in degraded if x > 0.0)
+            parts = (f"thr {dead} dead" if dead else "", f"thr {weak}" if weak else "")
+            what = "; ".join(p for p in parts if p)
+            if lost:
+                self._notice(f"Lost axes: {' '.join(lost)} ({what})", SEVERITY_WARNING)
+            elif degraded:
+                self._notice(f"No axis lost ({what})", SEVERITY_WARNING)
+            else:
+                self._notice("Thrusters healthy: all 6 axes", SEVERITY_INFO)
+        self.lost_axes = lost
+        return lost
+
+    def _notice(self, text: str, severity: int) -> None:
+        self.notices.append((text[:50], severity))
+
+    def take_notices(self) -> list[tuple[str, int]]:
+        out, self.notices = self.notices, []
+        return out
+
     def calibrate_pressure(self) -> None:
         self.core.estimator.calibrate_surface()
 
@@ -223,7 +264,27 @@ class Vehicle:
         # each pressure or position sample is used once: a stream that stops must look stale
         pressure, s.pressure = s.pressure, None
         position, s.position = s.position, None
+        for n in self.sensor_monitor.update(imu, pressure):
+            self._notice(n.text(), SEVERITY_WARNING if n.fault else SEVERITY_INFO)
+        faults = self.sensor_monitor.faults
+        if faults:
+            # a faulty vector is left out of the estimator (it skips non-finite ones)
+            imu = ImuSample(
+                imu.time_boot_ms,
+                NAN3 if "accel" in faults else imu.accel_m_s2,
+                NAN3 if "gyro" in faults else imu.gyro_rad_s,
+                NAN3 if "mag" in faults else imu.mag_gauss,
+            )
+            if "pressure" in faults:
+                pressure = None
         est, dt_s = self.core.estimate(imu, pressure, position)
+        if "gyro" in faults or "pressure" in faults:
+            # no rates, no attitude; a frozen depth is no depth: the neutral paths below
+            est = replace(
+                est,
+                attitude_valid=est.attitude_valid and "gyro" not in faults,
+                depth_valid=est.depth_valid and "pressure" not in faults,
+            )
         self.last_estimate = est
         if self._motor_test is not None:
             self.last = self._motor_test_step(est, dt_s)

@@ -303,6 +303,11 @@ def motor_direction_name(n: int) -> str:
     return f"MOT_{n}_DIRECTION"
 
 
+def motor_health_name(n: int) -> str:
+    """``MOT_<n>_HEALTH``, n counted from 1 as in the thruster layout (ours; ArduSub has none)."""
+    return f"MOT_{n}_HEALTH"
+
+
 def _real(
     name: str, default: float, lo: float, hi: float, units: str, description: str, *, reboot: bool = False
 ) -> ParamSpec:
@@ -665,6 +670,18 @@ def build_param_table(cfg: AutopilotConfig, thrusters: ThrusterConfig) -> list[P
                 values=((1, "normal"), (-1, "reversed")),
             )
         )
+    for n, spec in enumerate(thrusters.layout, start=1):
+        specs.append(
+            _real(
+                motor_health_name(n),
+                1.0,
+                0.0,
+                1.0,
+                "",
+                f"Thruster {n} ({spec.name}): share of its nominal thrust it delivers (0 dead,"
+                " 1 healthy; not ArduSub's); allocation is rebuilt over the rest, lost axes told",
+            )
+        )
     pwm = thrusters.pwm
     # Keep twice the dead band on each side of neutral, as the config loader requires.
     margin_us = 2.0 * thrusters.curve.deadband_us
@@ -943,6 +960,13 @@ class ParamStore:
             out.append(int(self._values[motor_direction_name(len(out) + 1)]))
         return tuple(out)
 
+    def motor_health(self) -> tuple[float, ...]:
+        """MOT_<n>_HEALTH for n = 1, 2, … (0 dead … 1 healthy)."""
+        out: list[float] = []
+        while motor_health_name(len(out) + 1) in self._specs:
+            out.append(float(self._values[motor_health_name(len(out) + 1)]))
+        return tuple(out)
+
     # ------------------------------------------------------------------ persistence
 
     def _overrides(self) -> dict[str, float]:
@@ -1048,6 +1072,11 @@ def render_markdown(specs: Sequence[ParamSpec], vehicle: str = "leonard") -> str
         "- **Persistence.** Accepted values that differ from the defaults are saved atomically to",
         "  `<state_dir>/params.json` and apply from the next control step; a corrupt file means",
         "  defaults. Parameters marked *restart* take effect after a restart.",
+        "- **Thruster health.** `MOT_<n>_HEALTH` is this autopilot's own (ArduSub has none): the",
+        "  share of its nominal thrust thruster n delivers. The allocation is rebuilt over the",
+        "  thrusters weighted by it (0 takes the thruster out); axes the rest cannot drive",
+        '  independently are lost and named in a STATUSTEXT ("Lost axes: pitch (thr 5 dead)");',
+        "  the others are still flown (docs/reliability.md).",
         "- **Units.** τ is in N on x, y, z and N·m on roll, pitch, yaw; σ = ė + β e (eq. 12) in",
         "  m/s or rad/s. `ADS_*` are ArduSub's gains in SI (`autopilot/control/ardusub.py` lists the",
         "  conversions): throttle is ArduSub's 0..1 scale around the 0.5 neutral, so ±0.5 is full",
