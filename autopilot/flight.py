@@ -27,6 +27,8 @@ import numpy as np
 from autopilot.config import PlantConfig, VehicleConfig
 from autopilot.core import StepResult
 from autopilot.gcs.modes import Mode
+from autopilot.kinematics import wrap_pi
+from autopilot.metrics import PerformanceRecorder
 from autopilot.mission_runner import MissionItem
 from autopilot.vehicle import Vehicle, waypoints_to_items
 from firmware_bridge.link import TopsideLink
@@ -110,6 +112,10 @@ class FlightResult:
     completed: bool
     sim_s: float
     trace: Trace | None = None
+    true_axes: dict[str, dict[str, float | None]] = field(default_factory=dict)
+    """The same indices against the plant's true η, at the same steps (the SITL's privilege:
+    ``axes`` is what the vehicle itself measures, as the paper's Table III is, sensor noise
+    included; this is how far the vehicle really was from its reference)."""
 
 
 class TraceRecorder:
@@ -153,6 +159,7 @@ def fly_scenario(
     )
     top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm)
     rec = TraceRecorder(lambda: vehicle) if trace else None
+    truth_rec = PerformanceRecorder(("z", "yaw"), sc.settle_band or {"z": 0.02, "yaw": 0.035})
     sent_armed = False
     emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
     next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
@@ -161,9 +168,12 @@ def fly_scenario(
     for _ in range(max_periods):
         now = sim.time_s
         for msg in top.receive(emu.sample(), now):
+            recorded_s = vehicle.recorder.t_last_s
             result = vehicle.on_firmware_message(msg)
             if result is None:
                 continue
+            if vehicle.recorder.t_last_s != recorded_s and result.reference is not None:
+                _record_truth(truth_rec, vehicle.recorder.t_last_s, result, sim.truth.eta)
             # what the service's FirmwarePump does after each step
             if not vehicle.armed and vehicle.core.estimator.calibrated:
                 vehicle.arm()
@@ -194,4 +204,14 @@ def fly_scenario(
         completed=completed or vehicle.mission_finished,
         sim_s=vehicle.mission_time_s,
         trace=None if rec is None else rec.trace,
+        true_axes=truth_rec.result(),
     )
+
+
+def _record_truth(recorder: PerformanceRecorder, t_s: float | None, r: StepResult, eta: np.ndarray) -> None:
+    """One step's error against the true η: depth e_z = z_d − z, yaw wrapped."""
+    if t_s is None or r.reference is None:
+        return
+    eta_d = r.reference.eta_d
+    e = {"z": float(eta_d[2] - eta[2]), "yaw": wrap_pi(float(eta_d[5] - eta[5]))}
+    recorder.add(t_s, e, {"z": float(r.tau_eta[2]), "yaw": float(r.tau_eta[5])})

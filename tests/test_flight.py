@@ -89,3 +89,25 @@ def test_a_scenario_is_repeatable_and_the_seed_matters() -> None:
 def test_every_scenario_completes(name: str) -> None:
     r = fly_scenario(LEONARD, name, controller="raci")
     assert r.completed and r.sim_s == pytest.approx(60.0, abs=0.06)
+
+
+def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle() -> None:
+    # the estimate is unbiased: against the plant's true depth the RMSE is within a few % of the
+    # vehicle's own (0.0031 against 0.0032 m measured); tripled sensor noise is not only seen,
+    # it moves the vehicle (true RMSE 0.0081 m, 2.6 ×: docs/robustness.md)
+    from sitl.family import perturb
+
+    clean = fly_scenario(LEONARD, "paper-reference", controller="raci", seed=1)
+    z, z_true = clean.axes["z"]["rmse"], clean.true_axes["z"]["rmse"]
+    assert z is not None and z_true is not None
+    assert 0.9 < z_true / z < 1.02
+    noisy = fly_scenario(
+        LEONARD,
+        "paper-reference",
+        controller="raci",
+        seed=1,
+        plant=perturb(LEONARD.plant, {"sensor_noise_scale": 3.0}),
+    )
+    noisy_true = noisy.true_axes["z"]["rmse"]
+    assert noisy_true is not None and 2.4 < noisy_true / z_true < 2.8
+    assert clean.true_axes["yaw"]["n"] == clean.axes["yaw"]["n"]
