@@ -449,6 +449,55 @@ def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     return out
 
 
+def drivers(rows: Iterable[Mapping[str, str]], top: int = 3) -> list[dict[str, Any]]:
+    """What drives the spread: per controller, scenario and axis, the family dimensions whose
+    sampled value ranks most with the RMSE (Spearman's ρ over the family's plants, strongest
+    |ρ| first, ``top`` of them). A sensitivity screen from the rows alone, no extra flight."""
+    from scipy.stats import spearmanr
+
+    groups: dict[tuple[str, str, str], list[Mapping[str, str]]] = {}
+    for r in rows:
+        if int(r["plant"]) == NOMINAL:
+            continue
+        for axis in AXES_REPORTED:
+            groups.setdefault((r["controller"], r["scenario"], axis), []).append(r)
+    out = []
+    for (controller, scenario, axis), group in sorted(groups.items()):
+        y = np.array([_f(r.get(f"{axis}_rmse")) for r in group])
+        ranked = []
+        for col in (k for k in group[0] if k.startswith("p_")):
+            x = np.array([_f(r.get(col)) for r in group])
+            ok = np.isfinite(x) & np.isfinite(y)
+            if ok.sum() < 3 or np.ptp(x[ok]) == 0.0 or np.ptp(y[ok]) == 0.0:
+                continue
+            rho = float(spearmanr(x[ok], y[ok]).statistic)
+            if math.isfinite(rho):
+                ranked.append((col[2:], rho))
+        ranked.sort(key=lambda kv: -abs(kv[1]))
+        out.append(
+            {
+                "controller": controller,
+                "scenario": scenario,
+                "axis": axis,
+                "n": len(group),
+                "drivers": ranked[:top],
+            }
+        )
+    return out
+
+
+def drivers_markdown(table: Sequence[Mapping[str, Any]]) -> str:
+    """:func:`drivers` as a Markdown table, one row per controller, scenario and axis."""
+    lines = [
+        "| scenario | axis | controller | strongest drivers of the RMSE (Spearman ρ) |",
+        "|---|---|---|---|",
+    ]
+    for d in sorted(table, key=lambda r: (r["scenario"], r["axis"] != "z", r["controller"])):
+        cells = ", ".join(f"{name} {rho:+.2f}" for name, rho in d["drivers"]) or "(none varies)"
+        lines.append(f"| {d['scenario']} | {d['axis']} | {d['controller']} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
 def format_summary(summary: Sequence[Mapping[str, Any]]) -> str:
     lines = [
         f"{'controller':10s} {'scenario':16s} {'axis':4s} {'n':>4s} {'nominal':>9s} {'p50':>9s} {'p90':>9s}"
@@ -545,8 +594,14 @@ def cli(args: Any) -> int:
         print(f"autopilot: error: {exc}", file=sys.stderr)
         return 2
     summary = summarise(rows)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
-    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    table = drivers(rows)
+    (out / "summary.json").write_text(
+        json.dumps({"summary": summary, "drivers": table}, indent=1) + "\n", encoding="utf-8"
+    )
+    (out / "summary.md").write_text(
+        summary_markdown(summary) + "\nWhat drives the spread over the family:\n\n" + drivers_markdown(table),
+        encoding="utf-8",
+    )
     print(format_summary(summary))
     print(f"runs: {out / 'runs.csv'}  summary: {out / 'summary.json'}", file=sys.stderr)
     return 0

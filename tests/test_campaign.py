@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -14,6 +15,8 @@ from autopilot.campaign import (
     KEY_COLUMNS,
     NOMINAL,
     CampaignError,
+    drivers,
+    drivers_markdown,
     format_summary,
     parse_campaign,
     read_rows,
@@ -196,4 +199,41 @@ def test_the_cli_flies_a_campaign_and_prints_the_summary(tmp_path: Path) -> None
     assert "smc" in r.stdout and "p90" in r.stdout
     with (tmp_path / "o" / "runs.csv").open(encoding="utf-8") as f:
         assert len(list(csv.DictReader(f))) == 2
-    assert (tmp_path / "o" / "summary.json").exists()
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text(encoding="utf-8"))
+    assert {"summary", "drivers"} <= set(summary)
+    assert "What drives the spread" in (tmp_path / "o" / "summary.md").read_text(encoding="utf-8")
+
+
+def test_drivers_rank_the_dimension_the_rmse_follows_first() -> None:
+    # RMSE rises with p_a (exactly monotone), falls weakly with p_b, ignores p_c (constant)
+    rows = [
+        {
+            "plant": str(i),
+            "scenario": "S1-C1",
+            "controller": "pid",
+            "z_rmse": repr(0.01 + 0.001 * i),
+            "yaw_rmse": "",
+            "p_a": repr(float(i)),
+            "p_b": repr(float((7 * i) % 5) - 0.2 * i),
+            "p_c": "1.0",
+        }
+        for i in range(12)
+    ] + [
+        {
+            "plant": str(NOMINAL),
+            "scenario": "S1-C1",
+            "controller": "pid",
+            "z_rmse": "0.5",
+            "yaw_rmse": "",
+            "p_a": "",
+            "p_b": "",
+            "p_c": "",
+        }
+    ]
+    (z,) = [d for d in drivers(rows) if d["axis"] == "z"]
+    assert z["n"] == 12  # the nominal plant is not a family member
+    names = [name for name, _ in z["drivers"]]
+    assert names[0] == "a" and z["drivers"][0][1] == pytest.approx(1.0)
+    assert "c" not in names  # a dimension that does not vary ranks nothing
+    assert z["drivers"][1][1] < 0.0
+    assert "a +1.00" in drivers_markdown(drivers(rows))
