@@ -22,8 +22,10 @@ A sensor that has failed rarely goes silent on this link. What the topside sees 
 A bias or a slow drift is not detectable from one sensor alone and is not claimed here
 (docs/reliability.md gives what each does to the flight). The vehicle (``autopilot.vehicle``)
 reacts: no depth → the depth modes' neutral path; a dead gyro → attitude invalid → neutral;
-a dead accelerometer or magnetometer is left out of the attitude filter (the gyro carries on)
-and the vehicle keeps flying. Recovery is automatic when the values move again.
+a dead magnetometer is left out of the attitude filter (the gyro carries the heading), a dead
+accelerometer is replaced by "level and unaccelerated" (a passively stable ROV's roll and pitch
+stay near 0; the depth filter then predicts no acceleration), and the vehicle keeps flying.
+Recovery is automatic when the values move again.
 """
 
 from __future__ import annotations
@@ -73,7 +75,7 @@ class SensorNotice:
         reaction = {
             "pressure": "depth modes neutral",
             "gyro": "attitude invalid, neutral",
-            "accel": "left out of attitude",
+            "accel": "level assumed",
             "mag": "heading on gyro only",
         }[self.sensor]
         return f"{what} {self.fault}: {reaction}"[:50]

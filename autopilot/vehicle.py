@@ -126,6 +126,7 @@ class Vehicle:
         self._queued_guided: Setpoint | None = None
         self.sensor_monitor = SensorMonitor(gravity_m_s2=self.core.estimator.gravity_m_s2)
         """frozen, dead or implausible sensors (autopilot.sensor_health), judged each sample."""
+        self._level_accel = (0.0, 0.0, -self.core.estimator.gravity_m_s2)
         self.notices: list[tuple[str, int]] = []
         """(text ≤ 50 characters, MAV_SEVERITY) for the ground station's STATUSTEXT."""
         self.lost_axes: tuple[str, ...] = ()
@@ -268,10 +269,12 @@ class Vehicle:
             self._notice(n.text(), SEVERITY_WARNING if n.fault else SEVERITY_INFO)
         faults = self.sensor_monitor.faults
         if faults:
-            # a faulty vector is left out of the estimator (it skips non-finite ones)
+            # a faulty vector is left out of the estimator (it skips non-finite ones); a faulty
+            # accelerometer is replaced by "level, unaccelerated" (a passively stable ROV's roll and
+            # pitch stay near 0, and the depth filter then predicts no acceleration)
             imu = ImuSample(
                 imu.time_boot_ms,
-                NAN3 if "accel" in faults else imu.accel_m_s2,
+                self._level_accel if "accel" in faults else imu.accel_m_s2,
                 NAN3 if "gyro" in faults else imu.gyro_rad_s,
                 NAN3 if "mag" in faults else imu.mag_gauss,
             )

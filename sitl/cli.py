@@ -25,6 +25,7 @@ from firmware_bridge.transport import open_stream
 
 if TYPE_CHECKING:
     from sitl.disturbances import Event
+    from sitl.faults import Fault
     from sitl.simulator import Simulator
 
 PROG = "autopilot-sitl"
@@ -116,6 +117,17 @@ def build_parser() -> argparse.ArgumentParser:
         "and initial state (explicit --initial-* options win)",
     )
     p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="WHAT:KIND[=V]@T[+D]",
+        help="inject a sensor or thruster fault at T s after arming, for D s (default: to the end); "
+        "repeatable. WHAT is pressure, gyro, accel, mag (KIND freeze, nan, bias=V, drift=V per s, "
+        "V in Pa, rad/s, m/s², gauss, one value or x,y,z) or thrusterN (KIND dead, weak=EFFICIENCY "
+        "0..1), e.g. thruster5:dead@20, pressure:freeze@15+10, gyro:bias=0.01@5 (sitl/faults.py) "
+        "(default: none)",
+    )
+    p.add_argument(
         "--truth-log", metavar="FILE.csv", help="write plant time, true η and ν each sample period"
     )
     p.add_argument(
@@ -163,7 +175,7 @@ async def _run(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     plant = vehicle.plant
 
-    events: tuple[Event, ...] = ()
+    events: tuple[Event | Fault, ...] = ()
     yaw_deg, depth_m = 0.0, 0.0
     if args.scenario is not None:
         try:
@@ -176,6 +188,13 @@ async def _run(args: argparse.Namespace) -> int:
             return _fail(f"--scenario: {exc.args[0] if exc.args else exc}")
         events = scenario.events_for(plant)
         yaw_deg, depth_m = scenario.initial_yaw_deg, scenario.initial_depth_m
+    if args.fault:
+        from sitl.faults import parse_fault
+
+        try:
+            events = (*events, *(parse_fault(f) for f in args.fault))
+        except ValueError as exc:
+            return _fail(f"--fault: {exc}")
     if args.initial_yaw_deg is not None:
         yaw_deg = args.initial_yaw_deg
     if args.initial_depth_m is not None:
@@ -199,12 +218,15 @@ async def _run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
 
-    sim = Simulator(
-        plant,
-        seed=args.seed,
-        eta0=[0.0, 0.0, depth_m, 0.0, 0.0, math.radians(yaw_deg)],
-        events=events,
-    )
+    try:
+        sim = Simulator(
+            plant,
+            seed=args.seed,
+            eta0=[0.0, 0.0, depth_m, 0.0, 0.0, math.radians(yaw_deg)],
+            events=events,
+        )
+    except ValueError as exc:  # a fault on a thruster the plant does not have
+        return _fail(f"--fault: {exc}")
 
     if args.hil is not None or args.firmware_exec is not None:
         from sitl.hil import run_hil_cli

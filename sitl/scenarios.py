@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from autopilot.allocation import axis_authority
 from autopilot.config import PlantConfig
 from sitl.disturbances import Event, ForcePulse, ParameterChange
+from sitl.faults import Fault, SensorFault, ThrusterFault
 
 PUSH_FRAC_WEIGHT = 0.25
 """S1-C1: 25 % of the vehicle's weight, along depth (downwards, +z)."""
@@ -83,7 +84,9 @@ class BuoyancyStep:
         )
 
 
-RelativeEvent = Push | BuoyancyStep
+RelativeEvent = Push | BuoyancyStep | SensorFault | ThrusterFault
+"""Faults (sitl.faults) are events too: ``dataclasses.replace(get_scenario("S1-C1"),
+disturbances=(*sc.disturbances, ThrusterFault(20.0, 5)))`` flies S1-C1 with thruster 5 dying."""
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,7 @@ class Scenario:
     offset is an error the controller must remove). None: the reference starts at the vehicle."""
     settle_band: dict[str, float] = field(default_factory=lambda: {"z": 0.02, "yaw": 0.035})
 
-    def events_for(self, plant: PlantConfig) -> tuple[Event, ...]:
+    def events_for(self, plant: PlantConfig) -> tuple[Event | Fault, ...]:
         """The disturbances as absolute events on ``plant`` (its weight, buoyancy, thrusters)."""
         return tuple(d.resolve(plant) for d in self.disturbances)
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from autopilot.config import PlantConfig
 from sitl.disturbances import Event, ForcePulse, ParameterChange, validate_events
+from sitl.faults import Fault, FaultInjector, is_fault
 from sitl.plant import Plant, PlantState
 from sitl.sensors import SensorModel, SensorReading
 
@@ -38,7 +39,7 @@ class Simulator:
         *,
         seed: int,
         eta0: Sequence[float] | None = None,
-        events: Sequence[Event] = (),
+        events: Sequence[Event | Fault] = (),
     ) -> None:
         self.cfg = cfg
         self.plant = Plant(cfg, eta0=eta0)
@@ -48,7 +49,12 @@ class Simulator:
             gravity_m_s2=cfg.gravity_m_s2,
             rng=np.random.default_rng(seed),
         )
-        self.events: tuple[Event, ...] = validate_events(events)
+        self.faults = FaultInjector(
+            [e for e in events if is_fault(e)],  # type: ignore[misc]
+            self.plant.efficiency,
+        )
+        """sensor and thruster faults (sitl.faults), on the same clock as the events."""
+        self.events: tuple[Event, ...] = validate_events([e for e in events if not is_fault(e)])
         self.time_s: float = 0.0
         self.events_start_s: float | None = None
         boundaries: list[_Boundary] = []
@@ -117,6 +123,8 @@ class Simulator:
         if not (math.isfinite(D) and D >= 0.0):
             raise ValueError(f"duration_s: expected a finite number >= 0, got {duration_s!r}")
         t_end = self.time_s + D
+        if self.faults.faults:
+            self.plant.efficiency = self.faults.efficiency(self._since_start_s())
         while True:
             self._apply_due()
             seg_end = min(t_end, self._next_boundary_s())
@@ -127,6 +135,10 @@ class Simulator:
                 break
         self.time_s = t_end
 
+    def _since_start_s(self) -> float | None:
+        return None if self.events_start_s is None else self.time_s - self.events_start_s
+
     def read_sensors(self) -> SensorReading:
-        """Every sensor, sampled now."""
-        return self.sensors.read(self.time_s, self.plant.state, self.plant.nu_dot)
+        """Every sensor, sampled now (through the faults active now)."""
+        r = self.sensors.read(self.time_s, self.plant.state, self.plant.nu_dot)
+        return self.faults.corrupt(r, self._since_start_s()) if self.faults.faults else r

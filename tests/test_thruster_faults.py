@@ -1,0 +1,151 @@
+"""Dead and weak thrusters: allocation over the rest, lost axes named, depth and yaw still held.
+
+Figures measured on leonard, S1-C1 (three 2 s pushes of 25 % of the weight), seed 1, thruster 5
+(aft vertical) dying at t = 10 s; docs/reliability.md has the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from autopilot.allocation import Allocator, health_scaled
+from autopilot.config import load_vehicle
+from autopilot.core import ControlCore
+from sitl.faults import SensorFault, ThrusterFault, parse_fault
+from sitl.scenarios import get_scenario
+from tests.fault_helpers import fly_with_gcs
+
+LEONARD = load_vehicle("leonard")
+HOLDS = ((10.0, 15.0), (20.0, 31.5), (38.0, 45.0), (50.0, 60.0))
+"""S1-C1's holds away from the pushes (15, 31.5, 45 s, 2 s each) and their recovery."""
+
+
+def _dead(sc_name: str = "S1-C1", efficiency: float = 0.0):
+    sc = get_scenario(sc_name)
+    return dataclasses.replace(sc, disturbances=(*sc.disturbances, ThrusterFault(10.0, 5, efficiency)))
+
+
+@pytest.mark.parametrize(
+    ("thruster", "lost"),
+    [(1, ("x",)), (2, ("x",)), (3, ("pitch",)), (4, ("pitch",)), (5, ("pitch",)), (6, ("y",))],
+)
+def test_each_dead_thruster_on_leonard_loses_one_axis(thruster: int, lost: tuple[str, ...]) -> None:
+    core = ControlCore(LEONARD)
+    h = np.ones(6)
+    h[thruster - 1] = 0.0
+    assert core.set_thruster_health(h) == lost
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        tau = rng.normal(0.0, 40.0, 6)
+        r = core.allocator.allocate(tau)
+        assert r.f_n[thruster - 1] == 0.0 and np.all(np.isfinite(r.f_n))
+        assert np.all(r.f_n <= core.allocator.f_max_n + 1e-9) and np.all(
+            r.f_n >= core.allocator.f_min_n - 1e-9
+        )
+        pwm = core.thrust_to_pwm(r.f_n)
+        assert pwm[thruster - 1] == 1500 and all(1100 <= p <= 1900 for p in pwm)
+
+
+def test_kept_axes_are_delivered_exactly_within_the_limits() -> None:
+    T = health_scaled(LEONARD.thrusters.effectiveness_matrix(), [1, 1, 1, 1, 0, 1])
+    a = Allocator(T, np.full(6, -16.6), np.full(6, 21.6), allow_lost_axes=True)
+    r = a.allocate(np.array([5.0, 2.0, -20.0, 0.5, 3.0, 1.0]))  # pitch demand 3 N·m: lost
+    assert r.tau_achieved[[0, 1, 2, 3, 5]] == pytest.approx([5.0, 2.0, -20.0, 0.5, 1.0])
+    assert r.saturated.tolist() == [False, False, False, False, True, False]
+    with pytest.raises(ValueError, match="rank 5"):
+        Allocator(T, np.full(6, -16.6), np.full(6, 21.6))  # a healthy layout must still be full rank
+
+
+def test_a_weak_thruster_shares_by_health_and_keeps_every_axis() -> None:
+    core = ControlCore(LEONARD)
+    assert core.set_thruster_health([1, 1, 1, 1, 0.5, 1]) == ()
+    r = core.allocator.allocate(np.array([0, 0, -30.0, 0, 0, 0]))
+    delivered = r.f_n * core.health
+    assert delivered[2:5].sum() == pytest.approx(30.0) and r.scale == 1.0
+
+
+def test_all_thrusters_dead_is_neutral_never_nan() -> None:
+    core = ControlCore(LEONARD)
+    assert core.set_thruster_health([0.0, np.nan, 0, 0, 0, 0]) == ("x", "y", "z", "roll", "pitch", "yaw")
+    r = core.allocator.allocate(np.ones(6))
+    assert core.thrust_to_pwm(r.f_n) == (1500,) * 6
+
+
+def test_dead_vertical_thruster_on_leonard_holds_depth_and_yaw_and_names_the_lost_axis() -> None:
+    healthy = fly_with_gcs(LEONARD, get_scenario("S1-C1"))
+    unaware = fly_with_gcs(LEONARD, _dead())
+    told = fly_with_gcs(LEONARD, _dead(), param_sets=((10.0, "MOT_5_HEALTH", 0.0),))
+    # the STATUSTEXT names the lost axis at the step the parameter arrives
+    assert told.first("Lost axes: pitch (thr 5 dead)") == pytest.approx(10.0)
+    assert told.lost_axes == ("pitch",) and unaware.lost_axes == ()
+    # depth RMSE over the run from 10 s: measured 0.033 m healthy, 0.108 m unaware, 0.114 m told
+    # (the pushes need 60 N up; two thrusters give 43 N: the vehicle sinks 35-46 cm in each)
+    assert healthy.rmse(healthy.z_err_true_m, 10.0) < 0.036
+    assert 0.10 < told.rmse(told.z_err_true_m, 10.0) < 0.125
+    # between the pushes depth is held as well as healthy once reallocated: measured 5.1-6.0 mm
+    # (healthy 5.2-5.8 mm), unaware 10.7-11.0 mm
+    for a, b in HOLDS:
+        assert told.rmse(told.z_err_true_m, a, b) < 0.0075
+        assert unaware.rmse(unaware.z_err_true_m, a, b) > 0.0095
+        assert told.rmse(told.z_err_true_m, a, b) < 1.3 * healthy.rmse(healthy.z_err_true_m, a, b)
+    # yaw held: RMSE from 10 s 0.0124 rad in all three runs
+    assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.014
+    # outputs always in range
+    assert all(1100 <= p <= 1900 for row in told.pwm_us for p in row)
+    # from the step after the PARAM_SET (it arrives once the 10 s step has been computed)
+    assert all(row[4] == 1500 for t, row in zip(told.t_s, told.pwm_us, strict=True) if t >= 10.04)
+
+
+def test_weak_vertical_thruster_keeps_every_axis() -> None:
+    # paper reference (no pushes), thruster 5 at half thrust from 10 s and told so: depth RMSE
+    # from 10 s measured 5.8 mm (healthy 5.6 mm, untold 6.2 mm), yaw 0.0124 rad
+    weak = fly_with_gcs(
+        LEONARD, _dead("paper-reference", efficiency=0.5), param_sets=((10.0, "MOT_5_HEALTH", 0.5),)
+    )
+    assert weak.first("No axis lost (thr 5@50%)") == pytest.approx(10.0) and weak.lost_axes == ()
+    assert weak.rmse(weak.z_err_true_m, 10.0) < 0.0065
+    assert weak.rmse(weak.yaw_err_true_rad, 10.0) < 0.014
+
+
+def test_restored_health_says_so() -> None:
+    f = fly_with_gcs(
+        LEONARD,
+        get_scenario("paper-reference"),
+        param_sets=((5.0, "MOT_3_HEALTH", 0.0), (8.0, "MOT_3_HEALTH", 1.0)),
+    )
+    assert f.first("Lost axes: pitch (thr 3 dead)") == pytest.approx(5.0)
+    assert f.first("Thrusters healthy: all 6 axes") == pytest.approx(8.0)
+
+
+def test_fault_specs_parse_and_refuse() -> None:
+    assert parse_fault("thruster5:dead@20") == ThrusterFault(20.0, 5, 0.0)
+    assert parse_fault("thruster3:weak=0.5@10+30") == ThrusterFault(10.0, 3, 0.5, 30.0)
+    assert parse_fault("mag:drift=0.001,0,0@5") == SensorFault(5.0, "mag", "drift", (0.001, 0.0, 0.0))
+    for bad in (
+        "thruster0:dead@1",
+        "thruster2:weak=2@1",
+        "sonar:nan@1",
+        "gyro:nan=3@1",
+        "gyro:nan",
+        "gyro:bias@x",
+    ):
+        with pytest.raises(ValueError):
+            parse_fault(bad)
+
+
+def test_sitl_cli_refuses_a_bad_fault_with_exit_2() -> None:
+    for spec, what in (("bogus", "expected WHAT:KIND"), ("thruster9:dead@3", "the plant has 6 thrusters")):
+        p = subprocess.run(
+            [sys.executable, "-m", "sitl.cli", "--link", "pty:/nonexistent/x", "--fault", spec],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert p.returncode == 2 and what in p.stderr and "Traceback" not in p.stderr
+    h = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert "--fault" in h.stdout and "thruster5:dead@20" in h.stdout
