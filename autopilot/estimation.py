@@ -61,7 +61,7 @@ makes a spike in η̇. A non-finite sensor vector is skipped and the last good e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -272,6 +272,9 @@ class Estimator:
         self.max_dt_s = float(max_dt_s)
         self._configured_surface_pa = surface_pressure_pa
         self._surface_pa: float | None = surface_pressure_pa
+        self.accel_offset_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        """INS_ACCOFFS_X/Y/Z: subtracted from every accelerometer sample before it is used (the
+        simple accelerometer calibration measures them, autopilot.gcs.accel_cal)."""
         self._cal_sum = 0.0
         self._cal_count = 0
         self._depth: _TrackingFilter | _VerticalFilter = (
@@ -332,6 +335,9 @@ class Estimator:
         dt_s: float,
     ) -> StateEstimate:
         """Fold one sample period in and return η, η̇ at ``imu.time_boot_ms``."""
+        if self.accel_offset_m_s2 != (0.0, 0.0, 0.0):
+            (ax, ay, az), (ox, oy, oz) = imu.accel_m_s2, self.accel_offset_m_s2
+            imu = replace(imu, accel_m_s2=(ax - ox, ay - oy, az - oz))
         if not math.isfinite(dt_s) and dt_s != math.inf:
             dt_s = 0.0  # NaN: treat as a repeated sample
         if dt_s < 0.0:

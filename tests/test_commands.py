@@ -541,13 +541,23 @@ def test_pressure_calibration(handler: CommandHandler, vehicle: InMemoryVehicle)
     assert vehicle.calls == [("calibrate_pressure", None)]
 
 
+def test_simple_accel_calibration_in_progress(handler: CommandHandler, vehicle: InMemoryVehicle) -> None:
+    # QGC's "Simple Accelerometer Calibration": param5 = 4; the final ACK comes when it ends
+    assert answer(handler, long(CAL, 0, 0, 0, 0, 4))[0] == MavResult.IN_PROGRESS
+    assert vehicle.calls == [("start_accel_calibration", None)]
+
+
 @pytest.mark.parametrize(
     ("armed", "params", "result", "text"),
     [
-        (True, (0, 0, 1), MavResult.DENIED, "Calibration: disarm first"),
-        (False, (1, 0, 0), MavResult.UNSUPPORTED, "Calibration: only pressure (param3 = 1)"),
-        (False, (0, 0, 0, 0, 1), MavResult.UNSUPPORTED, "Calibration: only pressure (param3 = 1)"),
-        (False, (0, 0, 2), MavResult.UNSUPPORTED, "Calibration: only pressure (param3 = 1)"),
+        (True, (0, 0, 1), MavResult.TEMPORARILY_REJECTED, "Calibration: disarm first"),
+        (True, (0, 0, 0, 0, 4), MavResult.TEMPORARILY_REJECTED, "Calibration: disarm first"),
+        (False, (1, 0, 0), MavResult.UNSUPPORTED, "Calibration: pressure (p3 1) or accel (p5 4)"),
+        (False, (0, 0, 0, 0, 1), MavResult.UNSUPPORTED, "Accel: 6-position not available; use simple"),
+        (False, (0, 0, 0, 0, 2), MavResult.UNSUPPORTED, "Level: no AHRS trim here; use simple accel"),
+        (False, (0, 0, 0, 0, 3), MavResult.UNSUPPORTED, "Calibration: pressure (p3 1) or accel (p5 4)"),
+        (False, (0, 0, 1, 0, 4), MavResult.UNSUPPORTED, "Calibration: pressure (p3 1) or accel (p5 4)"),
+        (False, (0, 0, 2), MavResult.UNSUPPORTED, "Calibration: pressure (p3 1) or accel (p5 4)"),
         (False, (0, 0, 0), MavResult.DENIED, "PREFLIGHT_CALIBRATION: no calibration chosen"),
         (False, (0, 0, NAN), MavResult.DENIED, "PREFLIGHT_CALIBRATION: param3 is not a number"),
     ],

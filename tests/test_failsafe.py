@@ -248,3 +248,27 @@ def test_sensor_stream_stopping_while_the_link_speaks() -> None:
     events = run(monitor, 1.05, 3.0, heartbeat_only)
     assert [(e.kind, e.action) for e in events] == [(FailsafeKind.SENSORS, FailsafeAction.DISARM)]
     assert events[0].system_status == MAV_STATE_EMERGENCY
+
+
+@pytest.mark.parametrize(
+    ("enable", "action"), [(1, FailsafeAction.WARN), (2, FailsafeAction.DISARM), (7, FailsafeAction.DISARM)]
+)
+def test_pilot_input_lost_after_fs_pilot_timeout(enable: int, action: FailsafeAction) -> None:
+    from dataclasses import replace
+
+    m = FailsafeMonitor(replace(PARAMS, fs_pilot_input=enable, fs_pilot_timeout=3.0))
+    # sticks heard until t = 10 s (while armed), then silence
+    events = run(m, 0.0, 20.0, lambda t: replace(healthy(t), pilot_last_s=min(t, 10.0)))
+    entered = [e for e in events if e.active]
+    assert [e.kind for e in entered] == [FailsafeKind.PILOT] and entered[0].action == action
+    assert entered[0].text == "Failsafe: pilot input lost"
+    assert m.next_deadline() is not None
+
+
+def test_pilot_input_failsafe_off_or_never_heard() -> None:
+    from dataclasses import replace
+
+    off = FailsafeMonitor(replace(PARAMS, fs_pilot_input=0))
+    assert run(off, 0.0, 20.0, lambda t: replace(healthy(t), pilot_last_s=0.0)) == []
+    never = FailsafeMonitor(replace(PARAMS, fs_pilot_input=2))  # no joystick: a mission flies on
+    assert run(never, 0.0, 20.0, healthy) == []

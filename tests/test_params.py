@@ -79,6 +79,14 @@ def test_defaults_come_from_the_config() -> None:
         "fs_batt_enable": 1,
         "fs_batt_volt": 0.0,
         "fs_sensor_tout": 0.5,
+        "fs_pilot_input": 1,
+        "fs_pilot_timeout": 3.0,
+        "fs_press_enable": 0,
+        "fs_press_max": 105000.0,
+        "fs_temp_enable": 0,
+        "fs_temp_max": 62.0,
+        "fs_ekf_action": 0,
+        "fs_ekf_thresh": 0.8,
     }
     assert s.get("MOT_PWM_MIN") == VEHICLE.thrusters.pwm.min_us
     assert s.get("MOT_PWM_MAX") == VEHICLE.thrusters.pwm.max_us

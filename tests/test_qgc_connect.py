@@ -17,6 +17,8 @@ the test allows 1 s for a loaded machine).
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -62,8 +64,9 @@ UNGUARDED = (  # §4: APMSensorsComponent and the setup summaries
 class Qgc:
     """The requests QGC makes of a new ArduSub vehicle, with what it would complain about."""
 
-    def __init__(self, st: Station) -> None:
+    def __init__(self, st: Station, state_dir: Path | None = None) -> None:
         self.st = st
+        self.state_dir = state_dir
         self.popups: list[str] = []
         self.params: dict[str, float] = {}
 
@@ -134,7 +137,7 @@ def qgc(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Qgc]:
     sim.wait_for_line("serving leonard", 30.0)
     st = Station(sim.port, 255)
     try:
-        yield Qgc(st)
+        yield Qgc(st, state)
         assert sim.alive(), sim.output()
     finally:
         st.close()
@@ -151,12 +154,80 @@ def test_connect_is_complete_within_3_s_and_hits_no_popup(qgc: Qgc) -> None:
     assert len(qgc.params) == len(build_param_table(v.autopilot, v.thrusters))  # a complete set
 
 
-@pytest.mark.xfail(strict=True, reason="INS_ACCOFFS_* are 0: no accelerometer calibration here yet")
+def accel_setup_needed(params: dict[str, float]) -> bool:
+    """APMSensorsComponent::accelSetupNeeded: INS_ACCOFFS_X, _Y and _Z all 0."""
+    return all(params[f"INS_ACCOFFS_{a}"] == 0.0 for a in "XYZ")
+
+
+def compass_setup_needed(params: dict[str, float]) -> bool:
+    """APMSensorsComponent::compassSetupNeeded: a compass with DEV_ID and USE != 0 and a 0 offset."""
+    ids = ("COMPASS_DEV_ID", "COMPASS_DEV_ID2", "COMPASS_DEV_ID3")
+    return any(params[i] != 0 for i in ids)  # every id is 0 here, so USE and OFS are never read
+
+
 def test_sensor_setup_is_complete(qgc: Qgc) -> None:
+    """A fresh vehicle is uncalibrated, as QGC says; the pilot runs QGC's Simple Accelerometer
+    Calibration (APMSensorsComponentController::calibrateAccel(true) → Vehicle::startCalibration,
+    MAV_CMD_PREFLIGHT_CALIBRATION param5 = 4, sent once without QGC's command queue), then QGC
+    refreshes INS_* and the Sensors page is complete."""
+    st = qgc.st
     if not qgc.params:
         qgc.connect()
-    # APMSensorsComponent: a compass with DEV_ID != 0 needs offsets; zero accel offsets need a cal
-    assert any(qgc.params[f"INS_ACCOFFS_{a}"] != 0.0 for a in "XYZ")
+    assert not compass_setup_needed(qgc.params)
+    assert accel_setup_needed(qgc.params)  # fresh state: "setup required" is the truth
+    st.wait_ready()
+    start = time.monotonic()
+    st.command_long_send(mav.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 4, 0, 0)
+    acks = st.collect("COMMAND_ACK", lambda m: m.command == mav.MAV_CMD_PREFLIGHT_CALIBRATION, 3.0)
+    assert acks[-1].result == mav.MAV_RESULT_IN_PROGRESS  # QGC logs "In progress"
+    got = st.collect(
+        ["COMMAND_ACK", "STATUSTEXT", "PARAM_VALUE"],
+        lambda m: m.get_type() == "COMMAND_ACK" and m.command == mav.MAV_CMD_PREFLIGHT_CALIBRATION,
+        timeout_s=30.0,
+    )
+    took = time.monotonic() - start
+    assert got[-1].result == mav.MAV_RESULT_ACCEPTED, got  # QGC: "Successfully completed"
+    assert got[-1].get_srcComponent() == 1
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("Accel offsets ") for t in texts), texts  # shown in QGC's log
+    pushed = {m.param_id for m in got if m.get_type() == "PARAM_VALUE"}
+    assert pushed >= {"INS_ACCOFFS_X", "INS_ACCOFFS_Y", "INS_ACCOFFS_Z"}
+    print(f"simple accel calibration: {took:.1f} s; {texts}")
+    assert took < 12.0  # 100 samples at 20 Hz: 5 s at rest
+    for a in "XYZ":  # APMSensorsComponentController::_refreshParams
+        qgc.params[f"INS_ACCOFFS_{a}"] = st.param_read(f"INS_ACCOFFS_{a}").param_value
+    assert not accel_setup_needed(qgc.params)
+    # the offsets are the simulated accelerometer's bias (configs/leonard.yaml) at rest, level
+    offsets = [qgc.params[f"INS_ACCOFFS_{a}"] for a in "XYZ"]
+    bias = load_vehicle("leonard").plant.sensors.imu.accel_bias_m_s2
+    print(f"offsets {offsets} against the bias {list(bias)}")
+    # measured within 0.013 … 0.020 m/s² (three runs: the vehicle floating at the surface is not
+    # perfectly still, and the 100-sample mean has σ = 0.0078)
+    assert all(abs(o - b) < 0.03 for o, b in zip(offsets, bias, strict=True)), offsets
+    # persisted like any parameter (autopilot params show reads the state directory)
+    assert qgc.state_dir is not None
+    cli = str(Path(sys.executable).with_name("autopilot"))
+    shown = subprocess.run(
+        [cli, "params", "show", "--state-dir", str(qgc.state_dir)],
+        capture_output=True, text=True, timeout=60, check=True,
+    ).stdout  # fmt: skip
+    saved = {line.split()[0]: float(line.split()[1]) for line in shown.splitlines() if line.strip()}
+    assert all(abs(saved[f"INS_ACCOFFS_{a}"] - o) < 1e-6 for a, o in zip("XYZ", offsets, strict=True)), shown
+
+
+def test_calibration_refused_while_armed(qgc: Qgc) -> None:
+    st = qgc.st
+    st.wait_ready()
+    qgc.arm()
+    st.command_long_send(mav.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 4, 0, 0)
+    got = st.collect(
+        ["COMMAND_ACK", "STATUSTEXT"],
+        lambda m: m.get_type() == "COMMAND_ACK" and m.command == mav.MAV_CMD_PREFLIGHT_CALIBRATION,
+        timeout_s=3.0,
+    )
+    assert got[-1].result == mav.MAV_RESULT_TEMPORARILY_REJECTED  # ArduPilot: "*preflight*"
+    assert "Calibration: disarm first" in [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    qgc.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
 
 
 def test_start_mission_as_qgc_sends_it(qgc: Qgc) -> None:

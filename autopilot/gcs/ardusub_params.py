@@ -31,10 +31,17 @@ def ardusub_specs(thruster_count: int) -> list[ParamSpec]:
             _fixed(n, 0, "no compass to calibrate", f"ArduSub: device id of compass {i} (0 = none)")
             for i, n in enumerate(("COMPASS_DEV_ID", "COMPASS_DEV_ID2", "COMPASS_DEV_ID3"), start=1)
         ),
-        # Offsets are not estimated or applied here (the estimator uses the firmware's IMU as is).
+        # Measured at rest by the simple accelerometer calibration (PREFLIGHT_CALIBRATION param5 = 4,
+        # autopilot.gcs.accel_cal) and subtracted from every sample by the estimator. QGC counts
+        # all three at 0 as "accelerometer not calibrated" (APMSensorsComponent::accelSetupNeeded).
         *(
             _real(
-                f"INS_ACCOFFS_{a}", 0.0, 0.0, 0.0, "m/s/s", f"ArduSub: accelerometer offset {a} (not applied)"
+                f"INS_ACCOFFS_{a}",
+                0.0,
+                -3.5,
+                3.5,
+                "m/s/s",
+                f"ArduSub: accelerometer offset {a}, subtracted from the IMU (0 0 0: not calibrated)",
             )
             for a in "XYZ"
         ),
@@ -53,6 +60,33 @@ def ardusub_specs(thruster_count: int) -> list[ParamSpec]:
         _fixed(
             "LEAK1_LOGIC", 0, "reported by the firmware", "ArduSub: leak detector 1 logic (meaningless here)"
         ),
+        # QGC's Safety page and failsafe summary (APMSafetyComponentSub.qml,
+        # APMFailsafesComponentSummarySub.qml). FS_PILOT_* act (autopilot.gcs.failsafe).
+        _int(
+            "FS_PILOT_INPUT",
+            1,
+            0,
+            2,
+            "",
+            "ArduSub: action when no MANUAL_CONTROL for FS_PILOT_TIMEOUT while armed (once heard)",
+            values=((0, "Disabled"), (1, "Warning only"), (2, "Disarm")),
+        ),
+        _real(
+            "FS_PILOT_TIMEOUT",
+            3.0,
+            0.1,
+            3.0,
+            "s",
+            "ArduSub: pilot input failsafe timeout (the sticks go neutral after min(1 s, this))",
+        ),
+        # The firmware has no enclosure pressure or temperature sensor and the estimator is no EKF:
+        # ArduSub's failsafes on them are fixed to disabled, their thresholds to ArduSub's defaults.
+        _fixed("FS_PRESS_ENABLE", 0, "Disabled", "ArduSub: enclosure pressure failsafe (no sensor)"),
+        _real("FS_PRESS_MAX", 105e3, 105e3, 105e3, "Pa", "ArduSub: enclosure pressure limit (unused)"),
+        _fixed("FS_TEMP_ENABLE", 0, "Disabled", "ArduSub: enclosure temperature failsafe (no sensor)"),
+        _real("FS_TEMP_MAX", 62.0, 62.0, 62.0, "degC", "ArduSub: enclosure temperature limit (unused)"),
+        _fixed("FS_EKF_ACTION", 0, "Disabled", "ArduSub: EKF failsafe (no EKF: a complementary filter)"),
+        _real("FS_EKF_THRESH", 0.8, 0.8, 0.8, "", "ArduSub: EKF variance threshold (unused)"),
         # No RC receiver: flight-mode switch positions mean nothing; QGC's Flight Modes page reads them.
         *(
             _fixed(f"FLTMODE{i}", mode, "no RC mode switch", f"ArduSub: RC mode switch position {i} (unused)")

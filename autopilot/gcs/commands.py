@@ -184,6 +184,11 @@ class VehicleControl(Protocol):
         """Zero the depth at the current (surface) pressure."""
         ...
 
+    def start_accel_calibration(self, peer: Peer) -> MavResult:
+        """Start the simple accelerometer calibration (autopilot.gcs.accel_cal): IN_PROGRESS, and
+        the final COMMAND_ACK goes to ``peer`` when it ends; TEMPORARILY_REJECTED if one runs."""
+        ...
+
 
 # --------------------------------------------------------------------------- AUTOPILOT_VERSION
 
@@ -640,14 +645,28 @@ class CommandHandler:
         return _Reply(_result(self.vehicle.motor_test(test)))
 
     def _preflight_calibration(self, cmd: _Command, peer: Peer) -> _Reply:
+        """ArduSub's forms that this vehicle has: param3 = 1 zeroes the depth at the surface,
+        param5 = 4 is the simple accelerometer calibration (QGC's "Simple Accelerometer
+        Calibration"). The 6-position calibration (param5 = 1) and Level Horizon (param5 = 2,
+        AHRS_TRIM) are refused with the reason; QGC shows the text in its calibration log."""
         values = [cmd.finite(i) for i in range(1, 8)]
         if not any(values):
             raise _Denied(f"{cmd.name}: no calibration chosen")
-        if values[2] != 1.0 or any(v for i, v in enumerate(values) if i != 2):
-            # only the pressure (depth) zero exists on this vehicle
-            return _Reply(MavResult.UNSUPPORTED, [_text("Calibration: only pressure (param3 = 1)")])
         if self.vehicle.facts().armed:
-            return _Reply(MavResult.DENIED, [_text("Calibration: disarm first")])
+            # ArduPilot: "*preflight*, remember?"
+            return _Reply(MavResult.TEMPORARILY_REJECTED, [_text("Calibration: disarm first")])
+        others = [v for i, v in enumerate(values) if i not in (2, 4)]
+        pressure, accel = values[2], values[4]
+        if any(others) or (pressure and accel) or pressure not in (0.0, 1.0):
+            return _Reply(MavResult.UNSUPPORTED, [_text("Calibration: pressure (p3 1) or accel (p5 4)")])
+        if accel == 1.0:
+            return _Reply(MavResult.UNSUPPORTED, [_text("Accel: 6-position not available; use simple")])
+        if accel == 2.0:
+            return _Reply(MavResult.UNSUPPORTED, [_text("Level: no AHRS trim here; use simple accel")])
+        if accel == 4.0:
+            return _Reply(_result(self.vehicle.start_accel_calibration(peer)))
+        if accel:
+            return _Reply(MavResult.UNSUPPORTED, [_text("Calibration: pressure (p3 1) or accel (p5 4)")])
         return _Reply(_result(self.vehicle.calibrate_pressure()))
 
     # ----------------------------------------------------------------------- messages on request
@@ -813,3 +832,7 @@ class InMemoryVehicle:
 
     def calibrate_pressure(self) -> MavResult:
         return self._record("calibrate_pressure")
+
+    def start_accel_calibration(self, peer: Peer) -> MavResult:
+        self._record("start_accel_calibration")
+        return MavResult.IN_PROGRESS

@@ -14,6 +14,13 @@ HEARTBEAT.
 - leak: FS_LEAK_ENABLE 0 off, 1 warn, 2 SURFACE.
 - battery below FS_BATT_VOLT for BATTERY_LOW_FOR_S: FS_BATT_ENABLE 0 off, 1 warn, 2 SURFACE.
 - IMU or pressure older than ``fs_sensor_tout`` while the link still speaks: neutral + disarm.
+- no MANUAL_CONTROL for FS_PILOT_TIMEOUT while armed, once one was heard since arming:
+  FS_PILOT_INPUT 0 off, 1 warn, 2 disarm (ArduSub's numbering; the sticks themselves go neutral
+  after at most 1 s whatever this says, autopilot.gcs.pilot).
+
+FS_PRESS_*, FS_TEMP_* and FS_EKF_* exist under ArduSub's names for QGroundControl's pages and are
+fixed to "disabled": this vehicle has no enclosure pressure or temperature sensor and no EKF
+(docs/parameters.md).
 
 Unknown ``*_ENABLE`` values act as the most protective action of that failsafe.
 """
@@ -49,6 +56,7 @@ class FailsafeKind(IntEnum):
     LEAK = 3
     BATTERY = 4
     SENSORS = 5
+    PILOT = 6
 
 
 class FailsafeAction(Enum):
@@ -69,6 +77,7 @@ _GCS_ACTIONS = {  # ArduSub's FS_GCS_ENABLE numbering
 }
 _LEAK_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.SURFACE}
 _BATT_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.SURFACE}
+_PILOT_ACTIONS = {1: FailsafeAction.WARN, 2: FailsafeAction.DISARM}  # ArduSub FS_PILOT_INPUT
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,19 @@ class FailsafeParams:
     """battery floor in V; 0 or less disables the battery failsafe."""
     fs_sensor_tout: float = 0.5
     """s an IMU or pressure sample may be old before the sensor failsafe (not in FS_* table yet)."""
+    fs_pilot_input: int = 1
+    """0 off, 1 warn only, 2 disarm (ArduSub FS_PILOT_INPUT; ArduSub's default is 2)."""
+    fs_pilot_timeout: float = 3.0
+    """s without MANUAL_CONTROL while armed (ArduSub FS_PILOT_TIMEOUT, 0.1 … 3)."""
+    fs_press_enable: int = 0
+    """ArduSub's enclosure-pressure failsafe: fixed 0, no such sensor here."""
+    fs_press_max: float = 105000.0
+    fs_temp_enable: int = 0
+    """ArduSub's enclosure-temperature failsafe: fixed 0, no such sensor here."""
+    fs_temp_max: float = 62.0
+    fs_ekf_action: int = 0
+    """ArduSub's EKF failsafe: fixed 0, there is no EKF (a complementary filter, no variances)."""
+    fs_ekf_thresh: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -103,6 +125,8 @@ class FailsafeInputs:
     leak: bool
     battery_v: float | None
     """None (or NaN) when unknown: no battery failsafe."""
+    pilot_last_s: float | None = None
+    """last MANUAL_CONTROL while armed (None: disarmed, or none heard since arming)."""
 
 
 @dataclass(frozen=True)
@@ -166,6 +190,13 @@ _SPECS: dict[FailsafeKind, _Spec] = {
         "Failsafe cleared: sensor data fresh",
         MAV_SEVERITY_CRITICAL,
         MAV_STATE_EMERGENCY,
+    ),
+    FailsafeKind.PILOT: _Spec(
+        "pilot input",
+        "Failsafe: pilot input lost",
+        "Failsafe cleared: pilot input back",
+        MAV_SEVERITY_CRITICAL,
+        MAV_STATE_CRITICAL,
     ),
 }
 
@@ -255,6 +286,9 @@ class FailsafeMonitor:
         gcs_last = _finite_or_none(inp.gcs_last_s)
         if p.fs_gcs_enable != 0 and gcs_last is not None and FailsafeKind.GCS not in self._active:
             deadlines.append(gcs_last + p.fs_gcs_tout)
+        pilot_last = _finite_or_none(inp.pilot_last_s)
+        if p.fs_pilot_input != 0 and pilot_last is not None and FailsafeKind.PILOT not in self._active:
+            deadlines.append(pilot_last + p.fs_pilot_timeout)
         if self._batt_low_since_s is not None and FailsafeKind.BATTERY not in self._active:
             deadlines.append(self._batt_low_since_s + BATTERY_LOW_FOR_S)
         return min(deadlines) if deadlines else None
@@ -296,6 +330,10 @@ class FailsafeMonitor:
         # a GCS that was never seen cannot be lost: a vehicle may run a mission with none
         if p.fs_gcs_enable != 0 and gcs_last is not None and now_s - gcs_last > p.fs_gcs_tout:
             out[FailsafeKind.GCS] = _GCS_ACTIONS.get(p.fs_gcs_enable, FailsafeAction.SURFACE)
+
+        pilot_last = _finite_or_none(inp.pilot_last_s)
+        if p.fs_pilot_input != 0 and pilot_last is not None and now_s - pilot_last > p.fs_pilot_timeout:
+            out[FailsafeKind.PILOT] = _PILOT_ACTIONS.get(p.fs_pilot_input, FailsafeAction.DISARM)
 
         if p.fs_leak_enable != 0 and inp.leak:
             out[FailsafeKind.LEAK] = _LEAK_ACTIONS.get(p.fs_leak_enable, FailsafeAction.SURFACE)
