@@ -38,6 +38,7 @@ __all__ = [
     "LinkHealth",
     "MavlinkFramer",
     "TopsideLink",
+    "command_stamp_ms",
 ]
 
 FIRMWARE_COMPONENT_ID = mavlink.MAV_COMP_ID_PERIPHERAL  # 158
@@ -52,6 +53,7 @@ _IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LEAK = mavlink.MAV_SYS_STATUS_SENSOR_LEAK
 _INT16 = (-32768, 32767)
+_USEC_WRAP = 1 << 32  # SERVO_OUTPUT_RAW.time_usec is a uint32: it wraps every 71.6 min
 
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _ID_SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
@@ -216,6 +218,12 @@ class _Encoder:
         return data
 
 
+def command_stamp_ms(sample_time_ms: int) -> int:
+    """The sample time (ms) a command answering ``sample_time_ms`` carries back, as the firmware
+    decodes it: ``time_usec`` is a uint32 of microseconds, so it wraps every 2³² µs (71.6 min)."""
+    return ((sample_time_ms * 1000) % _USEC_WRAP) // 1000
+
+
 def _check_id(name: str, value: int) -> int:
     if not isinstance(value, int) or not 1 <= value <= 255:
         raise ValueError(f"{name} must be an integer in [1, 255], got {value!r}")
@@ -327,7 +335,7 @@ class TopsideLink:
         return FirmwareHeartbeat(armed=bool(m.base_mode & _ARMED))  # the only one left: HEARTBEAT
 
     def encode_command(self, cmd: ThrusterCommand) -> bytes:
-        """SERVO_OUTPUT_RAW: time_usec = answered sample's time_boot_ms × 1000, port 0."""
+        """SERVO_OUTPUT_RAW: time_usec = answered sample's time_boot_ms × 1000 (mod 2³²), port 0."""
         t_ms = cmd.sample_time_ms
         if isinstance(t_ms, bool) or not isinstance(t_ms, int) or t_ms < 0:
             raise ValueError(f"sample_time_ms must be a non-negative integer, got {t_ms!r}")
@@ -342,7 +350,7 @@ class TopsideLink:
             else:
                 self.sanitised_outputs += 1
                 raw[k] = round(min(max(v, lo), hi) if math.isfinite(v) else neutral)
-        frame = self._encoder.pack(self._servo_cls(t_ms * 1000, 0, *raw))
+        frame = self._encoder.pack(self._servo_cls((t_ms * 1000) % _USEC_WRAP, 0, *raw))
         if self.on_frame is not None:
             self.on_frame(frame)
         return frame

@@ -31,7 +31,7 @@ from typing import Literal
 import numpy as np
 
 from autopilot.config import PwmRange
-from firmware_bridge.link import FirmwareLink, LinkHealth
+from firmware_bridge.link import FirmwareLink, LinkHealth, command_stamp_ms
 from firmware_bridge.messages import (
     FirmwareHeartbeat,
     FirmwareStatus,
@@ -174,7 +174,7 @@ class FirmwareEmulator:
             if isinstance(m, ThrusterCommand):
                 self.stats.commands_received += 1
                 self._cmd, self._cmd_s = m, now_s
-                if m.sample_time_ms == self._sample_ms:
+                if self._sample_ms is not None and m.sample_time_ms == command_stamp_ms(self._sample_ms):
                     self._answered = True
                 else:
                     self.stats.unmatched_commands += 1
