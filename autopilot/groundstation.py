@@ -417,8 +417,12 @@ class GroundStation:
 
     # -- guided -----------------------------------------------------------------------------------
 
+    def _addressed(self, msg: MAVLinkMessage) -> bool:
+        """For this vehicle: its system id or 0 (broadcast), and its component or 0 (all)."""
+        return msg.target_system in (0, self.system_id) and msg.target_component in (0, COMPONENT_ID)
+
     def _guided_local(self, msg: MAVLinkMessage, peer: Peer) -> list[Send]:
-        if msg.target_system not in (0, self.system_id):
+        if not self._addressed(msg):
             return []
         if msg.coordinate_frame != mav.MAV_FRAME_LOCAL_NED:
             # offset and body frames are relative targets: taken as absolute they would fly elsewhere
@@ -453,7 +457,7 @@ class GroundStation:
         return z, min(abs(vz_m_s), self.vehicle.trajectory_limits.max_speed_m_s)
 
     def _guided_global(self, msg: MAVLinkMessage, peer: Peer) -> list[Send]:
-        if msg.target_system not in (0, self.system_id):
+        if not self._addressed(msg):
             return []
         if msg.coordinate_frame not in _GUIDED_GLOBAL_FRAMES:
             # terrain frames need an altitude above the bottom, which the vehicle does not know
@@ -840,6 +844,8 @@ class GroundStation:
     def _guided_item(self, msg: MAVLinkMessage, peer: Peer) -> list[Send]:
         """QGC's "Go to location" on a Sub: a MISSION_ITEM with current = 2 in GUIDED
         (MissionManager::writeArduPilotGuidedMissionItem), answered MISSION_ACK."""
+        if not self._addressed(msg):
+            return []
         ack_type = int(getattr(msg, "mission_type", 0))
         frame = int(msg.frame)
         reason = None
