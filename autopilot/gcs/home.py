@@ -34,6 +34,10 @@ HOME_SEQ = 0
 WIRE_OFFSET = 1
 """Flown item k is wire seq k + WIRE_OFFSET."""
 
+MAX_HOME_ALT_M = 20_000.0
+"""|altitude| of a home a ground station may set: beyond any sea or summit, and well inside the
+int32 millimetres HOME_POSITION carries (±2,147 km), which a larger one could not be sent in."""
+
 _BLANK_HOME = MissionItem(
     seq=HOME_SEQ, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT, current=0
 )
@@ -54,6 +58,7 @@ class Home:
             and math.isfinite(self.alt_amsl_m)
             and abs(self.lat_deg) <= 90.0
             and abs(self.lon_deg) <= 180.0
+            and abs(self.alt_amsl_m) <= MAX_HOME_ALT_M
         )
 
     def item(self) -> MissionItem:
