@@ -8,7 +8,7 @@ and token buckets; ``autopilot.groundstation`` applies the decision.
 The rules (docs/security.md):
 
 - **Writes** (:data:`WRITES`: commands, SET_MODE, PARAM_SET, mission uploads/clear/set-current,
-  MANUAL_CONTROL, SET_POSITION_TARGET_*) are taken only from a system id on the allow-list
+  MANUAL_CONTROL, SET_POSITION_TARGET_*, SET_HOME_POSITION) are taken only from a system id on the allow-list
   (``autopilot.gcs.allowed_sysids``; no list: any), and, with signing on, only when
   authenticated (the hub already drops unsigned writes; this is the second lock).
 - **The GCS failsafe's heartbeat**: a MAV_TYPE_GCS HEARTBEAT holds off FS_GCS only from an
@@ -52,6 +52,7 @@ WRITES: frozenset[str] = frozenset(
         "MANUAL_CONTROL",
         "SET_POSITION_TARGET_LOCAL_NED",
         "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_HOME_POSITION",
         "SETUP_SIGNING",
     }
 )
