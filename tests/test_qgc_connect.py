@@ -57,6 +57,9 @@ UNGUARDED = (  # §4: APMSensorsComponent and the setup summaries
     + [f"FLTMODE{i}" for i in range(1, 7)]
     + ["BATT_CAPACITY", "BATT_MONITOR", "FS_GCS_ENABLE", "FS_LEAK_ENABLE", "LEAK1_PIN", "LEAK1_LOGIC"]
     + ["ARMING_CHECK"]
+    + ["FS_PILOT_INPUT", "FS_PILOT_TIMEOUT", "FS_PRESS_ENABLE", "FS_PRESS_MAX"]
+    + ["FS_TEMP_ENABLE", "FS_TEMP_MAX"]
+    + ["FS_EKF_ACTION", "FS_EKF_THRESH"]  # APMSafetyComponentSub.qml, APMFailsafesComponentSummarySub.qml
     + [f"SERVO{n}_FUNCTION" for n in range(5, 15)]
 )
 
@@ -89,6 +92,8 @@ class Qgc:
         ack = self.command(mav.MAV_CMD_REQUEST_MESSAGE, float(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
         assert ack.result == mav.MAV_RESULT_ACCEPTED
         version = self.st.wait_for("AUTOPILOT_VERSION")
+        if version.flight_sw_version & 0xFF == 255:  # FIRMWARE_VERSION_TYPE_OFFICIAL (§8)
+            self.popups.append("Vehicle is not running latest stable firmware!")
         for msg_id in (435, 397, 395):  # AVAILABLE_MODES, COMPONENT_METADATA / INFORMATION_BASIC
             ack = self.command(mav.MAV_CMD_REQUEST_MESSAGE, float(msg_id))
             if ack.result != mav.MAV_RESULT_UNSUPPORTED:
