@@ -331,7 +331,13 @@ class TopsideLink:
                 and not m.onboard_control_sensors_health_extended & _LEAK
             )
             current_a = math.nan if m.current_battery < 0 else m.current_battery / 100.0
-            return FirmwareStatus(m.voltage_battery / 1000.0, current_a, leak)
+            return FirmwareStatus(
+                m.voltage_battery / 1000.0,
+                current_a,
+                leak,
+                crc_errors=m.errors_comm,
+                commands_received=m.errors_count2,
+            )
         return FirmwareHeartbeat(armed=bool(m.base_mode & _ARMED))  # the only one left: HEARTBEAT
 
     def encode_command(self, cmd: ThrusterCommand) -> bytes:
@@ -463,7 +469,9 @@ class FirmwareLink:
 
     def encode_status(self, st: FirmwareStatus) -> bytes:
         """SYS_STATUS: battery in mV and cA; leak = LEAK present with its extended health bit cleared;
-        ``errors_comm`` the CRC errors and ``errors_count1`` the dropped bytes this side has counted."""
+        ``errors_comm`` the CRC errors and ``errors_count1`` the dropped bytes this side has counted
+        (saturating), ``errors_count2`` the commands it decoded (modulo 65536: the topside takes
+        differences, to tell commands lost on the way up)."""
         volt_mv = round(st.voltage_v * 1000.0) if math.isfinite(st.voltage_v) else 0xFFFF
         volt_mv = min(max(volt_mv, 0), 0xFFFF)
         current_ca = _i16(st.current_a * 100.0) if math.isfinite(st.current_a) else -1
@@ -471,7 +479,9 @@ class FirmwareLink:
         # errors_comm: CRC errors, errors_count1: dropped bytes, of what the topside sent (saturating)
         crc_errors = min(self.health.crc_errors, 0xFFFF)
         dropped = min(self.health.dropped_bytes, 0xFFFF)
+        commands = self.health.samples & 0xFFFF
         msg = mavlink.MAVLink_sys_status_message(
-            0, 0, 0, 0, volt_mv, current_ca, -1, 0, crc_errors, dropped, 0, 0, 0, _LEAK, _LEAK, health_ext
-        )
+            0, 0, 0, 0, volt_mv, current_ca, -1, 0, crc_errors, dropped, commands, 0, 0,
+            _LEAK, _LEAK, health_ext,
+        )  # fmt: skip
         return self._encoder.pack(msg)

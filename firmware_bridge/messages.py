@@ -7,7 +7,7 @@ emulated firmware (``sitl``) decodes topside frames into them. No MAVLink types 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 Vec3 = tuple[float, float, float]
 
@@ -46,6 +46,12 @@ class FirmwareStatus:
     voltage_v: float
     current_a: float
     leak: bool
+    crc_errors: int | None = field(default=None, compare=False)
+    """frames from the topside the firmware rejected by their CRC (SYS_STATUS errors_comm,
+    saturating at 65535); None when not decoded from the wire."""
+    commands_received: int | None = field(default=None, compare=False)
+    """SERVO_OUTPUT_RAW frames the firmware decoded, modulo 65536 (SYS_STATUS errors_count2);
+    0 from a firmware that does not count them."""
 
 
 @dataclass(frozen=True, slots=True)

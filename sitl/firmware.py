@@ -41,6 +41,7 @@ from firmware_bridge.messages import (
     ThrusterCommand,
 )
 from firmware_bridge.transport import ByteStream
+from sitl.linkfaults import LinkFaults
 from sitl.simulator import Simulator
 
 __all__ = [
@@ -134,6 +135,7 @@ class FirmwareEmulator:
         watchdog_s: float,
         system_id: int = 1,
         heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S,
+        link_faults: LinkFaults | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= 1000.0):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate_hz!r}")
@@ -155,6 +157,8 @@ class FirmwareEmulator:
         self.applying = False
         """True while outputs come from commands (reported as armed in the firmware HEARTBEAT)."""
         self.stats = FirmwareRunStats(link=self.link.health)
+        self.faults = link_faults
+        """the tether's faults (sitl.linkfaults), between this firmware and its stream."""
         self._cmd: ThrusterCommand | None = None
         self._cmd_s: float | None = None
         self._hb_armed = False
@@ -168,8 +172,14 @@ class FirmwareEmulator:
     # ------------------------------------------------------------------ inputs
 
     def receive(self, data: bytes, now_s: float) -> None:
-        """Bytes from the topside (any chunking)."""
+        """Bytes from the topside (any chunking); through the tether's faults when there are any."""
         self.stats.bytes_received += len(data)
+        if self.faults is not None:
+            self.faults.uplink(data, self.sim.time_s)
+            data = self.faults.uplink_due(self.sim.time_s)
+        self._decode(data, now_s)
+
+    def _decode(self, data: bytes, now_s: float) -> None:
         for m in self.link.receive(data, now_s):
             if isinstance(m, ThrusterCommand):
                 self.stats.commands_received += 1
@@ -186,6 +196,15 @@ class FirmwareEmulator:
         """True once the command stamped with the last sample sent has arrived."""
         return self._answered
 
+    def awaiting_answer(self) -> bool:
+        """Lockstep: whether an answer to the last sample may still come. With link faults, not
+        when the topside never decoded a sample this period, nor once its answer entered the wire
+        (delivered, delayed or eaten by it): waiting for it would only stall the plant."""
+        f = self.faults
+        if f is None or self._answered:
+            return not self._answered
+        return f.delivered_imu_ms is not None and not f.command_sent_for(f.delivered_imu_ms)
+
     def topside_armed(self, now_s: float) -> bool:
         hb_s = self._hb_s
         return self._hb_armed and hb_s is not None and now_s - hb_s <= self.heartbeat_timeout_s
@@ -198,12 +217,14 @@ class FirmwareEmulator:
     def update_outputs(self, now_s: float, *, lockstep: bool = False) -> np.ndarray:
         """Choose the PWM for the coming period (the watchdog lives here).
 
-        ``lockstep``: only the command answering the last sample counts; without it, neutral.
+        ``lockstep``: the command answering the last sample, when it came; otherwise the last
+        command is held while fresh, as in realtime: a command lost on the wire is no reason to
+        go neutral before ``watchdog_s`` (a lockstep timeout has waited that long already).
         """
+        if self.faults is not None:
+            self._decode(self.faults.uplink_due(self.sim.time_s), now_s)  # delayed commands
         cmd = self._cmd
         ok = cmd is not None and self.topside_armed(now_s) and self.command_fresh(now_s)
-        if lockstep:
-            ok = ok and self._answered
         if ok:
             assert cmd is not None
             raw = np.asarray(cmd.pwm_us, dtype=float)
@@ -211,6 +232,8 @@ class FirmwareEmulator:
             self.outputs_us = np.where(raw == 0.0, self._neutral, clamped)
             if self.stats.events_started_s is None:
                 self.sim.start_events()  # disturbance times count from the first armed command
+                if self.faults is not None:
+                    self.faults.start(self.sim.time_s)
                 self.stats.events_started_s = self.sim.time_s
         else:
             if self.applying:
@@ -252,10 +275,14 @@ class FirmwareEmulator:
         imu = ImuSample(t_ms, r.accel_m_s2, r.gyro_rad_s, r.mag_gauss)
         pressure = PressureSample(t_ms, r.pressure_pa, r.temperature_c)
         position = PositionSample(t_ms, r.position_m) if r.position_m is not None else None
-        parts.append(self.link.encode_sample(imu, pressure, position))
+        faults = self.faults
+        if faults is None or not faults.drop_sample(sim.time_s):
+            parts.append(self.link.encode_sample(imu, pressure, position))
         self._sample_ms = t_ms
         self._answered = False
         data = b"".join(parts)
+        if faults is not None:
+            data = faults.downlink(data, sim.time_s)
         self.stats.samples_sent += 1
         self.stats.bytes_sent += len(data)
         return data
@@ -289,6 +316,7 @@ async def run_firmware(
     stop: asyncio.Event | None = None,
     on_sample: Callable[[Simulator], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
+    link_faults: LinkFaults | None = None,
 ) -> FirmwareRunStats:
     """Run the emulated firmware on ``stream`` until ``duration_s`` of plant time, EOF, a link
     error or ``stop``; then outputs go neutral, a last (disarmed) HEARTBEAT is attempted and the
@@ -300,7 +328,9 @@ async def run_firmware(
         raise ValueError(f"pace must be 'lockstep' or 'realtime', got {pace!r}")
     if not (math.isfinite(speed) and speed > 0.0):
         raise ValueError(f"speed must be a positive number, got {speed!r}")
-    emu = FirmwareEmulator(sim, rate_hz=rate_hz, pwm=pwm, watchdog_s=watchdog_s, system_id=system_id)
+    emu = FirmwareEmulator(
+        sim, rate_hz=rate_hz, pwm=pwm, watchdog_s=watchdog_s, system_id=system_id, link_faults=link_faults
+    )
     stats = emu.stats
     got = asyncio.Event()  # bytes arrived (or EOF/stop): the lockstep wait re-checks
     halt = asyncio.Event()  # EOF or stop: the pace loop ends
@@ -350,7 +380,7 @@ async def run_firmware(
         while done() is None:
             await send_sample()
             deadline = clock() + watchdog_s
-            while not emu.answered and not halt.is_set():
+            while emu.awaiting_answer() and not halt.is_set():
                 remaining = deadline - clock()
                 if remaining <= 0.0:
                     break
@@ -359,7 +389,7 @@ async def run_firmware(
                     await asyncio.wait_for(got.wait(), remaining)
             if halt.is_set():
                 break
-            if not emu.answered:
+            if emu.awaiting_answer():
                 stats.lockstep_timeouts += 1
             emu.update_outputs(clock(), lockstep=True)
             emu.step()

@@ -100,7 +100,7 @@ def test_watchdog_trips_once_when_commands_stop() -> None:
     assert emu.stats.watchdog_trips == 1
 
 
-def test_lockstep_needs_the_answer_to_the_last_sample() -> None:
+def test_lockstep_holds_the_last_command_until_the_watchdog() -> None:
     emu = emulator()
     emu.sample()  # t = 0
     emu.receive(topside_bytes(heartbeat(True), servo(0, *[1700] * N)), 1.0)
@@ -108,9 +108,13 @@ def test_lockstep_needs_the_answer_to_the_last_sample() -> None:
     emu.update_outputs(1.0, lockstep=True)
     emu.step()
     emu.sample()  # t = 50 ms
-    emu.receive(topside_bytes(servo(0, *[1700] * N)), 1.01)  # a late answer to the previous sample
+    emu.receive(topside_bytes(servo(0, *[1600] * N)), 1.01)  # a late answer to the previous sample
     assert not emu.answered and emu.stats.unmatched_commands == 1
-    assert emu.update_outputs(1.01, lockstep=True).tolist() == list(NEUTRAL)
+    # the answer to this sample was lost: the last command holds while fresh (watchdog_s 0.5 s)
+    assert emu.update_outputs(1.02, lockstep=True).tolist() == [1600] * N
+    emu.step()
+    emu.sample()
+    assert emu.update_outputs(1.52, lockstep=True).tolist() == list(NEUTRAL)
 
 
 def frame_types(data: bytes) -> list[str]:

@@ -30,6 +30,7 @@ from typing import ClassVar
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.base import MAVLinkMessage, Peer, Send
+from autopilot.gcs.linkquality import LinkQuality
 
 __all__ = [
     "DEFAULT_RATES_HZ",
@@ -55,6 +56,7 @@ MSG_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
 MSG_BATTERY_STATUS = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS
 MSG_NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
 MSG_GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+MSG_RADIO_STATUS = mavlink.MAVLINK_MSG_ID_RADIO_STATUS
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     MSG_HEARTBEAT: 1.0,
@@ -69,6 +71,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     MSG_MISSION_CURRENT: 1.0,
     MSG_SYSTEM_TIME: 0.5,
     MSG_NAMED_VALUE_FLOAT: 2.0,
+    MSG_RADIO_STATUS: 1.0,
 }
 """Default rate per message id, sized for a 115200-baud telemetry radio (docs/telemetry.md)."""
 
@@ -77,7 +80,7 @@ MAX_RATE_HZ = 50.0
 
 STREAM_GROUPS: dict[int, tuple[int, ...]] = {
     mavlink.MAV_DATA_STREAM_RAW_SENSORS: (MSG_SCALED_PRESSURE,),
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS, MSG_MISSION_CURRENT),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (MSG_SYS_STATUS, MSG_MISSION_CURRENT, MSG_RADIO_STATUS),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: (MSG_SERVO_OUTPUT_RAW,),
     mavlink.MAV_DATA_STREAM_RAW_CONTROLLER: (MSG_NAMED_VALUE_FLOAT,),
     mavlink.MAV_DATA_STREAM_POSITION: (MSG_LOCAL_POSITION_NED, MSG_GLOBAL_POSITION_INT),
@@ -137,7 +140,12 @@ class TelemetrySnapshot:
     depth_m: float = 0.0
     load_pct: float = 0.0
     firmware_link_drop_rate: int = 0
-    """Frames lost on the firmware link, in c% (0..10000), reported as SYS_STATUS drop_rate_comm."""
+    """Control periods that lost their sample or command on the firmware link over the last
+    window, in c% (0..10000), reported as SYS_STATUS drop_rate_comm (autopilot.gcs.linkquality)."""
+    errors_comm: int = 0
+    """Frames from the firmware rejected by their CRC (SYS_STATUS errors_comm, saturating)."""
+    link_quality: LinkQuality | None = None
+    """Rates of the firmware link (RADIO_STATUS); None until measured."""
     lat_lon_deg: tuple[float, float] | None = None
     """WGS84 position from the local origin when a position source is valid; None: 0/0 in
     GLOBAL_POSITION_INT (QGC still shows the depth from relative_alt)."""
@@ -415,12 +423,30 @@ class TelemetryScheduler:
             _clamp_int(_scaled(snap.battery_a, 100.0), -1, INT16_MAX, -1),
             _clamp_int(snap.battery_remaining_pct, 0, 100, -1),
             _clamp_int(snap.firmware_link_drop_rate, 0, 10000, 0),
-            0,
+            _clamp_int(snap.errors_comm, 0, UINT16_MAX, UINT16_MAX),
             *(_clamp_int(n, 0, UINT16_MAX, UINT16_MAX) for n in snap.errors_count),
             snap.sensors_present_ext & 0xFFFFFFFF,
             snap.sensors_enabled_ext & 0xFFFFFFFF,
             snap.sensors_health_ext & 0xFFFFFFFF,
         )
+
+    def _radio_status(self, snap: TelemetrySnapshot) -> MAVLinkMessage:
+        """RADIO_STATUS of the tether (docs/telemetry.md): rssi / remrssi the share of samples /
+        commands that got through and noise / remnoise the CRC-error rate of each direction, in %
+        (255 unknown); rxerrors the topside's CRC errors."""
+        q = snap.link_quality
+
+        def pct(x: float | None) -> int:
+            return 255 if x is None or not _finite(x) else _clamp_int(100.0 * x, 0, 100, 255)
+
+        if q is None:
+            rssi = remrssi = noise = remnoise = 255
+        else:
+            cmd_ok = None if q.command_loss is None else 1.0 - q.command_loss
+            rssi, remrssi = pct(1.0 - q.sample_loss), pct(cmd_ok)
+            noise, remnoise = pct(q.down_crc_rate), pct(q.up_crc_rate)
+        rxerrors = _clamp_int(snap.errors_comm, 0, UINT16_MAX, UINT16_MAX)
+        return mavlink.MAVLink_radio_status_message(rssi, remrssi, 100, noise, remnoise, rxerrors, 0)
 
     def _attitude(self, snap: TelemetrySnapshot) -> MAVLinkMessage | None:
         phi, theta, psi = (_at(snap.eta, i) for i in (3, 4, 5))
@@ -563,4 +589,5 @@ class TelemetryScheduler:
         MSG_BATTERY_STATUS: _battery_status,
         MSG_MISSION_CURRENT: _mission_current,
         MSG_SYSTEM_TIME: _system_time,
+        MSG_RADIO_STATUS: _radio_status,
     }
