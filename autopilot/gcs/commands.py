@@ -546,8 +546,10 @@ class CommandHandler:
             return _Reply(MavResult.ACCEPTED)  # −1: no change
         if speed == -2.0:
             return _Reply(_result(self.vehicle.set_speed(kind, None)))  # −2: back to the default
-        if speed <= 0.0:  # 0 would stop every later move (the trajectory needs a speed > 0)
-            raise _Denied(f"{cmd.name}: param2 {speed:g} not above 0")
+        if speed < 0.0:
+            raise _Denied(f"{cmd.name}: param2 {speed:g} below 0")
+        if speed == 0.0:  # 0 would stop every later move (the trajectory needs a speed > 0)
+            raise _Denied(f"{cmd.name}: param2 0: a speed must be above 0")
         return _Reply(_result(self.vehicle.set_speed(kind, speed)))
 
     def _reposition(self, cmd: _Command, peer: Peer) -> _Reply:
@@ -557,7 +559,7 @@ class CommandHandler:
         elif speed > 0.0 and math.isfinite(speed):
             speed_m_s = speed
         else:
-            raise _Denied(f"{cmd.name}: param1 {speed:g} not above 0")
+            raise _Denied(f"{cmd.name}: param1 {speed:g} " + ("below 0" if speed < 0 else "not above 0"))
         flags = cmd.integer(2, 0, 255, nan=0)
         yaw_deg = cmd.p(4)
         if math.isinf(yaw_deg):
