@@ -26,6 +26,7 @@ from firmware_bridge.transport import open_stream
 if TYPE_CHECKING:
     from sitl.disturbances import Event
     from sitl.faults import Fault
+    from sitl.linkfaults import LinkEvent
     from sitl.simulator import Simulator
 
 PROG = "autopilot-sitl"
@@ -143,8 +144,67 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --hil: start this firmware (rovfw-host) on the --link serial path against the "
         "plant, and stop when it exits (default: wait for a separately started firmware)",
     )
+    faults = p.add_argument_group(
+        "link faults",
+        "a noisy tether between the emulated firmware and the topside (sitl/linkfaults.py, "
+        "docs/reliability.md), seeded by --seed; not with --hil",
+    )
+    rate = number(0.0, 1.0)
+    faults.add_argument(
+        "--corrupt-down",
+        type=rate,
+        default=0.0,
+        metavar="RATE",
+        help="probability that a vehicle → topside byte has one bit flipped, from boot "
+        "(0.01: 1 %% of the bytes, ≈ 30 %% of the IMU samples lost) (default: 0)",
+    )
+    faults.add_argument(
+        "--corrupt-up",
+        type=rate,
+        default=0.0,
+        metavar="RATE",
+        help="the same for topside → vehicle bytes (commands, heartbeats) (default: 0)",
+    )
+    faults.add_argument(
+        "--latency-ms",
+        type=number(0.0, 10000.0),
+        default=0.0,
+        metavar="MS",
+        help="added delay each way, plant time, quantised to the sample period (default: 0)",
+    )
+    faults.add_argument(
+        "--jitter-ms",
+        type=number(0.0, 10000.0),
+        default=0.0,
+        metavar="MS",
+        help="uniform ± spread of that delay; bytes stay in order (default: 0)",
+    )
+    faults.add_argument(
+        "--drop-samples",
+        type=rate,
+        default=0.0,
+        metavar="RATE",
+        help="probability that the firmware sends no sample in a period (default: 0)",
+    )
+    faults.add_argument(
+        "--link-cut",
+        type=_cut,
+        metavar="START_S:DURATION_S",
+        help="cut the tether both ways for DURATION_S, START_S after arming (default: no cut)",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="log the firmware's state changes")
     return p
+
+
+def _cut(text: str) -> tuple[float, float]:
+    start, sep, duration = text.partition(":")
+    try:
+        t, d = float(start), float(duration)
+    except ValueError:
+        t = d = math.nan
+    if not sep or not (math.isfinite(t) and math.isfinite(d) and t >= 0.0 and d > 0.0):
+        raise argparse.ArgumentTypeError(f"expected START_S:DURATION_S, seconds >= 0 and > 0, got {text!r}")
+    return t, d
 
 
 def _fail(message: str) -> int:
@@ -176,6 +236,7 @@ async def _run(args: argparse.Namespace) -> int:
     plant = vehicle.plant
 
     events: tuple[Event | Fault, ...] = ()
+    link_events: tuple[LinkEvent, ...] = ()
     yaw_deg, depth_m = 0.0, 0.0
     if args.scenario is not None:
         try:
@@ -187,6 +248,7 @@ async def _run(args: argparse.Namespace) -> int:
         except (KeyError, ValueError, LookupError) as exc:
             return _fail(f"--scenario: {exc.args[0] if exc.args else exc}")
         events = scenario.events_for(plant)
+        link_events = scenario.link_faults
         yaw_deg, depth_m = scenario.initial_yaw_deg, scenario.initial_depth_m
     if args.fault:
         from sitl.faults import parse_fault
@@ -228,7 +290,22 @@ async def _run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # a fault on a thruster the plant does not have
         return _fail(f"--fault: {exc}")
 
+    from sitl.linkfaults import LinkFaults
+
+    link_faults = LinkFaults.from_options(
+        seed=args.seed,
+        corrupt_down=args.corrupt_down,
+        corrupt_up=args.corrupt_up,
+        latency_ms=args.latency_ms,
+        jitter_ms=args.jitter_ms,
+        drop_samples=args.drop_samples,
+        cut=args.link_cut,
+        events=link_events,
+        system_id=system_id,
+    )
     if args.hil is not None or args.firmware_exec is not None:
+        if link_faults is not None:
+            return _fail("link faults: not with --hil (the real firmware owns the tether)")
         from sitl.hil import run_hil_cli
 
         return await run_hil_cli(args, vehicle, sim, spec, rate_hz=rate_hz, watchdog_s=watchdog_s,
@@ -272,6 +349,7 @@ async def _run(args: argparse.Namespace) -> int:
             system_id=system_id,
             stop=stop,
             on_sample=truth,
+            link_faults=link_faults,
         )
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.remove_signal_handler(sig)
@@ -279,7 +357,8 @@ async def _run(args: argparse.Namespace) -> int:
         f"{PROG}: {stats.stop_reason}: {stats.samples_sent} samples, {stats.sim_time_s:.2f} s of plant time "
         f"in {stats.wall_s:.2f} s, {stats.commands_received} commands, "
         f"{stats.watchdog_trips} watchdog trips, {stats.lockstep_timeouts} lockstep timeouts"
-        + (f", {stats.dropped_writes} samples nobody read" if stats.dropped_writes else ""),
+        + (f", {stats.dropped_writes} samples nobody read" if stats.dropped_writes else "")
+        + ("" if link_faults is None else f", link faults {link_faults.summary()}"),
         file=sys.stderr,
     )
     return 0

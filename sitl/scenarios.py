@@ -27,6 +27,7 @@ from autopilot.allocation import axis_authority
 from autopilot.config import PlantConfig
 from sitl.disturbances import Event, ForcePulse, ParameterChange
 from sitl.faults import Fault, SensorFault, ThrusterFault
+from sitl.linkfaults import LinkEvent
 
 PUSH_FRAC_WEIGHT = 0.25
 """S1-C1: 25 % of the vehicle's weight, along depth (downwards, +z)."""
@@ -110,6 +111,9 @@ class Scenario:
     """The reference yaw from t = 0 (the paper holds ψ_d constant from the start; the initial
     offset is an error the controller must remove). None: the reference starts at the vehicle."""
     settle_band: dict[str, float] = field(default_factory=lambda: {"z": 0.02, "yaw": 0.035})
+    link_faults: tuple[LinkEvent, ...] = ()
+    """tether faults (sitl.linkfaults: cut, corruption, delay, dropped samples), timed from
+    arming like the disturbances; the emulated firmware applies them (``autopilot-sitl``)."""
 
     def events_for(self, plant: PlantConfig) -> tuple[Event | Fault, ...]:
         """The disturbances as absolute events on ``plant`` (its weight, buoyancy, thrusters)."""

@@ -31,6 +31,7 @@ from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
 from sitl.firmware import FirmwareEmulator
 from sitl.linkfaults import (
     LinkCondition,
+    LinkCorruption,
     LinkCut,
     LinkDelay,
     LinkEvent,
@@ -243,3 +244,46 @@ def test_dropped_samples_are_coasted_and_reported(clean: Flight) -> None:
     assert 500 <= f.sys_status[-1][2] <= 1500  # drop_rate_comm, c%
     assert f.sys_status[-1][1] == 0  # nothing damaged: no CRC error
     assert ratio <= 1.2  # measured 1.04×
+
+
+# --------------------------------------------------------------------------- the options
+
+
+def test_sitl_options_and_scenario_events_build_the_wire() -> None:
+    from sitl.cli import build_parser
+
+    args = build_parser().parse_args(
+        ["--link", "pty:./x", "--corrupt-down", "0.01", "--corrupt-up", "0.02", "--latency-ms", "20",
+         "--jitter-ms", "5", "--drop-samples", "0.1", "--link-cut", "30:2.5"]
+    )  # fmt: skip
+    faults = LinkFaults.from_options(
+        seed=args.seed,
+        corrupt_down=args.corrupt_down,
+        corrupt_up=args.corrupt_up,
+        latency_ms=args.latency_ms,
+        jitter_ms=args.jitter_ms,
+        drop_samples=args.drop_samples,
+        cut=args.link_cut,
+        events=(LinkCorruption(5.0, 1.0, down_rate=0.5),),
+    )
+    assert faults is not None
+    assert faults.condition(0.0) == LinkCondition(0.01, 0.02, 0.02, 0.005, 0.1)
+    faults.start(100.0)  # the event clock: arming
+    assert faults.condition(105.5).down_rate == pytest.approx(1 - 0.99 * 0.5)
+    assert faults.condition(131.0).cut and not faults.condition(132.5).cut
+    clean_args = build_parser().parse_args(["--link", "pty:./x"])
+    assert LinkFaults.from_options(seed=1, cut=clean_args.link_cut) is None  # a clean tether: no wire
+    with pytest.raises(ValueError):
+        LinkCorruption(0.0, 1.0, down_rate=1.5)
+
+
+def test_the_wire_is_seeded() -> None:
+    data = bytes(range(256)) * 40
+
+    def damage(seed: int) -> bytes:
+        f = LinkFaults(seed=seed, always=LinkCondition(down_rate=0.01))
+        return f.downlink(data, 0.0)
+
+    assert damage(1) == damage(1) != damage(2)
+    hit = sum(bin(a ^ b).count("1") for a, b in zip(damage(1), data, strict=True))
+    assert 0.008 * len(data) <= hit <= 0.012 * len(data)  # one bit per damaged byte, 1 % of them
