@@ -554,12 +554,12 @@ class CommandHandler:
 
     def _reposition(self, cmd: _Command, peer: Peer) -> _Reply:
         speed = cmd.p(1)
-        if math.isnan(speed) or speed == -1.0:
+        if math.isnan(speed) or speed in (-1.0, 0.0):  # 0 too: the default (a move needs speed > 0)
             speed_m_s = None
         elif speed > 0.0 and math.isfinite(speed):
             speed_m_s = speed
         else:
-            raise _Denied(f"{cmd.name}: param1 {speed:g} " + ("below 0" if speed < 0 else "not above 0"))
+            raise _Denied(f"{cmd.name}: param1 {speed:g} below 0")
         flags = cmd.integer(2, 0, 255, nan=0)
         yaw_deg = cmd.p(4)
         if math.isinf(yaw_deg):
