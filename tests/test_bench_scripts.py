@@ -24,6 +24,7 @@ CASES = [
     ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "real-time factor"),
     ("bench_memory.py", ["--runs", "1", "--serve-s", "1"], "SITL process peak"),
     ("bench_campaign.py", ["--n", "1", "--repeats", "1"], "runs/min median"),
+    ("fuzz_links.py", ["--frames", "400", "--chunk", "100"], "no exception, no refused state change"),
 ]
 
 
