@@ -14,19 +14,29 @@ the same performance indices bit for bit.
 
 ``plant`` replaces the vehicle file's plant truth (a member of a plant family); the autopilot
 keeps believing its own configuration.
+
+The loop is :func:`fly_lockstep`, the only one: whatever else flies in lockstep in one process
+(the fault tests with a ground station, the tether tests behind link faults) extends it through
+its keyword-only options — the tether's faults (``sitl.linkfaults``) inside the emulated
+firmware, the service's ``GroundStation`` attached as the service attaches it, a hook after
+every step and one every sample period, both seeing the plant's truth — and never copies it.
+With none of them it flies exactly as before.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from autopilot.config import PlantConfig, VehicleConfig
 from autopilot.core import StepResult
+from autopilot.gcs.base import Send
 from autopilot.gcs.modes import Mode
+from autopilot.gcs.params import ParamStore, build_param_table
+from autopilot.groundstation import GroundStation
 from autopilot.kinematics import wrap_pi
 from autopilot.metrics import PerformanceRecorder
 from autopilot.mission_runner import MissionItem
@@ -34,6 +44,7 @@ from autopilot.vehicle import Vehicle, waypoints_to_items
 from firmware_bridge.link import TopsideLink
 from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
 from sitl.firmware import FirmwareEmulator
+from sitl.linkfaults import LinkFaults
 from sitl.scenarios import Scenario, get_scenario
 from sitl.simulator import Simulator
 
@@ -130,6 +141,131 @@ class TraceRecorder:
         self.trace.add(r, v.core.controller.telemetry() if v is not None else {})
 
 
+@dataclass
+class Lockstep:
+    """The pieces of one lockstep flight, as the hooks see them (the loop drives them; hooks read
+    them, and may talk to the ground station as a GCS would)."""
+
+    sim: Simulator
+    """the plant; ``sim.truth`` is its true state."""
+    emulator: FirmwareEmulator
+    topside: TopsideLink
+    vehicle: Vehicle
+    ground: GroundStation | None = None
+    """the service's ground-station side, when attached."""
+    lockstep_timeouts: int = 0
+    """periods whose sample was still awaiting its answer when the outputs were chosen: with a
+    faulty tether the pty path would wait ``watchdog_s`` there (``run_firmware``)."""
+
+
+StepHook = Callable[[Lockstep, StepResult, float], None]
+"""Called after every control step, once its command has been sent: (flight, step, plant time)."""
+PeriodHook = Callable[[Lockstep, float], bool]
+"""Called every sample period once the firmware has chosen its outputs, before the plant moves:
+(flight, plant time); True ends the flight there."""
+GroundSink = Callable[[Lockstep, list[Send], float], None]
+"""Where the ground station's messages go (the service's GCS hub): (flight, sends, plant time)."""
+
+
+def arm_and_start_mission(vehicle: Vehicle, now_s: float) -> None:
+    """What the service does once depth is calibrated (``--auto-arm``): arm, fly the mission."""
+    vehicle.arm()
+    vehicle.start_mission()
+
+
+def fly_lockstep(
+    vehicle: Vehicle,
+    sim: Simulator,
+    *,
+    periods: int,
+    watchdog_s: float,
+    start: Callable[[Vehicle, float], None] = arm_and_start_mission,
+    until_mission_s: float | None = None,
+    link_faults: LinkFaults | None = None,
+    ground: GroundSink | None = None,
+    on_step: Sequence[StepHook] = (),
+    on_period: PeriodHook | None = None,
+    truth: PerformanceRecorder | None = None,
+) -> Lockstep:
+    """The lockstep loop itself: at most ``periods`` sample periods of ``sim`` flown by ``vehicle``.
+
+    ``start`` is called after a step while the vehicle is disarmed and its depth calibrated;
+    the flight ends once the mission time reaches ``until_mission_s``, or when ``on_period``
+    says so. ``link_faults`` is the tether (``sitl.linkfaults``) between the emulated firmware
+    and its stream. ``ground`` attaches the service's :class:`GroundStation` as the service
+    composes it (every firmware frame noted, ``after_step`` after every command, polled every
+    period) and receives what it sends. ``truth`` records the indices against the plant's true
+    η at the steps the vehicle's own recorder records.
+    """
+    config = vehicle.config
+    plant = sim.cfg
+    ap = config.autopilot
+    emu = FirmwareEmulator(
+        sim,
+        rate_hz=plant.sensors.rate_hz,
+        pwm=plant.thrusters.pwm,
+        watchdog_s=watchdog_s,
+        system_id=ap.system_id,
+        link_faults=link_faults,
+    )
+    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm)
+    flight = Lockstep(sim, emu, top, vehicle)
+    gs: GroundStation | None = None
+    if ground is not None:
+        gs = flight.ground = GroundStation(
+            vehicle, ParamStore(build_param_table(ap, config.thrusters), None), mission_path=None
+        )
+        gs.firmware_health = top.health
+    sent_armed = False
+    emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
+    next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
+    done = False
+    for _ in range(periods):
+        now = sim.time_s
+        for msg in top.receive(emu.sample(), now):
+            if gs is not None:
+                gs.note_firmware(msg, now)
+            recorded_s = vehicle.recorder.t_last_s
+            result = vehicle.on_firmware_message(msg)
+            if result is None:
+                continue
+            if truth is not None and vehicle.recorder.t_last_s != recorded_s and result.reference is not None:
+                _record_truth(truth, vehicle.recorder.t_last_s, result, sim.truth.eta)
+            # what the service's FirmwarePump does after each step
+            if not vehicle.armed and vehicle.core.estimator.calibrated:
+                start(vehicle, now)
+            out = b""
+            if vehicle.outputs_enabled != sent_armed:
+                sent_armed = vehicle.outputs_enabled
+                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
+            out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
+            emu.receive(out, now)
+            for hook in on_step:
+                hook(flight, result, now)
+            if gs is not None and ground is not None:
+                ground(flight, gs.after_step(result), now)
+            if (
+                until_mission_s is not None
+                and vehicle.mission_started_s is not None
+                and vehicle.mission_time_s >= until_mission_s - 1e-9
+            ):
+                done = True
+        if done:
+            break
+        if gs is not None and ground is not None:
+            ground(flight, gs.poll(now), now)
+        if now >= next_heartbeat_s:
+            emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed)), now)
+            next_heartbeat_s += TOPSIDE_HEARTBEAT_S
+        if emu.awaiting_answer():
+            flight.lockstep_timeouts += 1
+        emu.update_outputs(now, lockstep=True)
+        if on_period is not None and on_period(flight, now):
+            break
+        emu.step()
+    return flight
+
+
 def fly_scenario(
     config: VehicleConfig,
     scenario: Scenario | str,
@@ -138,9 +274,18 @@ def fly_scenario(
     plant: PlantConfig | None = None,
     seed: int = 1,
     trace: bool = False,
+    link_faults: LinkFaults | None = None,
+    ground: GroundSink | None = None,
+    on_step: Sequence[StepHook] = (),
+    on_period: PeriodHook | None = None,
 ) -> FlightResult:
     """Fly ``scenario`` in lockstep: ``config`` is what the autopilot believes, ``plant`` the
-    truth (default: the vehicle file's own plant section)."""
+    truth (default: the vehicle file's own plant section).
+
+    ``link_faults``: the tether (default: the scenario's ``link_faults`` events seeded with
+    ``seed``, as ``autopilot-sitl --scenario`` builds it; none for a clean one); ``ground``,
+    ``on_step`` and ``on_period`` as in :func:`fly_lockstep`.
+    """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     truth = plant if plant is not None else config.plant
     eta0 = [0.0, 0.0, sc.initial_depth_m, 0.0, 0.0, math.radians(sc.initial_yaw_deg)]
@@ -153,48 +298,27 @@ def fly_scenario(
         reference_yaw_rad=ref_yaw,
         settle_band=sc.settle_band,
     )
-    ap = config.autopilot
-    emu = FirmwareEmulator(
-        sim, rate_hz=truth.sensors.rate_hz, pwm=truth.thrusters.pwm, watchdog_s=5.0, system_id=ap.system_id
-    )
-    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm)
+    if link_faults is None:
+        link_faults = LinkFaults.from_options(
+            seed=seed, events=sc.link_faults, system_id=config.autopilot.system_id
+        )
+    hooks = list(on_step)
     rec = TraceRecorder(lambda: vehicle) if trace else None
+    if rec is not None:
+        hooks.insert(0, lambda _flight, r, _now: rec(r))
     truth_rec = PerformanceRecorder(("z", "yaw"), sc.settle_band or {"z": 0.02, "yaw": 0.035})
-    sent_armed = False
-    emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
-    next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
-    max_periods = round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz)
-    done = False
-    for _ in range(max_periods):
-        now = sim.time_s
-        for msg in top.receive(emu.sample(), now):
-            recorded_s = vehicle.recorder.t_last_s
-            result = vehicle.on_firmware_message(msg)
-            if result is None:
-                continue
-            if vehicle.recorder.t_last_s != recorded_s and result.reference is not None:
-                _record_truth(truth_rec, vehicle.recorder.t_last_s, result, sim.truth.eta)
-            # what the service's FirmwarePump does after each step
-            if not vehicle.armed and vehicle.core.estimator.calibrated:
-                vehicle.arm()
-                vehicle.start_mission()
-            out = b""
-            if vehicle.outputs_enabled != sent_armed:
-                sent_armed = vehicle.outputs_enabled
-                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
-            out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
-            emu.receive(out, now)
-            if rec is not None:
-                rec(result)
-            if vehicle.mission_started_s is not None and vehicle.mission_time_s >= sc.duration_s - 1e-9:
-                done = True
-        if done:
-            break
-        if now >= next_heartbeat_s:
-            emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed)), now)
-            next_heartbeat_s += TOPSIDE_HEARTBEAT_S
-        emu.update_outputs(now, lockstep=True)
-        emu.step()
+    fly_lockstep(
+        vehicle,
+        sim,
+        periods=round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz),
+        watchdog_s=5.0,
+        until_mission_s=sc.duration_s,
+        link_faults=link_faults,
+        ground=ground,
+        on_step=hooks,
+        on_period=on_period,
+        truth=truth_rec,
+    )
     completed = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
     return FlightResult(
         scenario=sc.name,

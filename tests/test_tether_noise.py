@@ -3,7 +3,7 @@
 Every byte goes through the real codecs both ways (``FirmwareLink`` / ``TopsideLink``, pymavlink
 underneath) and through the seeded wire of ``sitl.linkfaults``; the topside is the vehicle with
 its ground-station side (failsafes, link quality, STATUSTEXT, SYS_STATUS), clocked by plant
-time, as ``autopilot.flight.fly_scenario`` flies a scenario without the pty. Each test is one
+time: ``autopilot.flight.fly_lockstep``, the loop ``fly_scenario`` flies a scenario with. Each test is one
 row of the fault matrix in docs/reliability.md ("Link faults").
 
 The vehicle is calibrated where it starts, 0.3 m down, arms and holds depth (DEPTH_HOLD) there;
@@ -20,14 +20,11 @@ import numpy as np
 import pytest
 
 from autopilot.config import load_vehicle
+from autopilot.flight import Lockstep, fly_lockstep
 from autopilot.gcs.base import Send
 from autopilot.gcs.failsafe import FailsafeKind
 from autopilot.gcs.modes import Mode
-from autopilot.gcs.params import ParamStore, build_param_table
-from autopilot.groundstation import GroundStation
 from autopilot.vehicle import Vehicle
-from firmware_bridge.link import TopsideLink
-from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
 from sitl.firmware import FirmwareEmulator
 from sitl.linkfaults import (
     LinkCondition,
@@ -86,26 +83,21 @@ def fly_depth_hold(
     ap = VEHICLE.autopilot
     sim = Simulator(plant, seed=seed, eta0=[0.0, 0.0, START_DEPTH_M, 0.0, 0.0, 0.0])
     faults = LinkFaults(seed=seed, always=always, events=events, system_id=ap.system_id)
-    emu = FirmwareEmulator(
-        sim,
-        rate_hz=plant.sensors.rate_hz,
-        pwm=plant.thrusters.pwm,
-        watchdog_s=ap.firmware_watchdog_s,
-        system_id=ap.system_id,
-        link_faults=faults,
-    )
-    top = TopsideLink(system_id=ap.system_id, pwm=VEHICLE.thrusters.pwm)
-    vehicle = Vehicle(VEHICLE)
-    store = ParamStore(build_param_table(ap, VEHICLE.thrusters), None)
-    ground = GroundStation(vehicle, store, mission_path=None)
-    ground.firmware_health = top.health
-    flight = Flight(faults=faults, emulator=emu)
+    flight = Flight(faults=faults)
     hold_start: float | None = None
+    active: set[FailsafeKind] = set()
 
     def rel(now: float) -> float:
         return now - hold_start if hold_start is not None else -math.inf
 
-    def sent(sends: list[Send], now: float) -> None:
+    def start(vehicle: Vehicle, now: float) -> None:
+        nonlocal hold_start
+        if hold_start is None:
+            vehicle.arm()
+            vehicle.set_mode(Mode.DEPTH_HOLD)
+            hold_start = now
+
+    def sent(_: Lockstep, sends: list[Send], now: float) -> None:
         for s in sends:
             m = s.msg
             kind = m.get_type()
@@ -116,47 +108,33 @@ def fly_depth_hold(
             elif kind == "RADIO_STATUS":
                 flight.radio.append((rel(now), m.rssi, m.remrssi))
 
-    sent_armed = False
-    emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
-    next_heartbeat_s = sim.time_s + 1.0
-    active = set(ground.failsafe.active)
-    for _ in range(round((hold_s + 5.0) * plant.sensors.rate_hz)):
-        now = sim.time_s
-        for msg in top.receive(emu.sample(), now):
-            ground.note_firmware(msg, now)
-            result = vehicle.on_firmware_message(msg)
-            if result is None:
-                continue
-            if hold_start is None and vehicle.core.estimator.calibrated:
-                vehicle.arm()
-                vehicle.set_mode(Mode.DEPTH_HOLD)
-                hold_start = now
-            out = b""
-            if vehicle.outputs_enabled != sent_armed:
-                sent_armed = vehicle.outputs_enabled
-                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
-            out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
-            emu.receive(out, now)
-            sent(ground.after_step(result), now)
-        sent(ground.poll(now), now)
-        now_active = set(ground.failsafe.active)
+    def period(f: Lockstep, now: float) -> bool:
+        nonlocal active
+        assert f.ground is not None
+        now_active = set(f.ground.failsafe.active)
         for kind in now_active ^ active:
             flight.failsafes.append((rel(now), kind, kind in now_active))
         active = now_active
-        if now >= next_heartbeat_s:
-            emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed)), now)
-            next_heartbeat_s += 1.0
-        if emu.awaiting_answer():
-            flight.lockstep_timeouts += 1  # the pty path would wait watchdog_s here
-        emu.update_outputs(now, lockstep=True)
-        if hold_start is not None:
-            flight.t_s.append(now - hold_start)
-            flight.z_m.append(float(sim.truth.eta[2]))
-            flight.applying.append(emu.applying)
-            if now - hold_start >= hold_s:
-                break
-        emu.step()
-    flight.armed_at_end = vehicle.armed and vehicle.mode == Mode.DEPTH_HOLD
+        if hold_start is None:
+            return False
+        flight.t_s.append(now - hold_start)
+        flight.z_m.append(float(f.sim.truth.eta[2]))
+        flight.applying.append(f.emulator.applying)
+        return now - hold_start >= hold_s
+
+    done = fly_lockstep(
+        Vehicle(VEHICLE),
+        sim,
+        periods=round((hold_s + 5.0) * plant.sensors.rate_hz),
+        watchdog_s=ap.firmware_watchdog_s,
+        start=start,
+        link_faults=faults,
+        ground=sent,
+        on_period=period,
+    )
+    flight.emulator = done.emulator
+    flight.lockstep_timeouts = done.lockstep_timeouts  # the pty path would wait watchdog_s in each
+    flight.armed_at_end = done.vehicle.armed and done.vehicle.mode == Mode.DEPTH_HOLD
     return flight
 
 
