@@ -30,6 +30,7 @@ from firmware_bridge.messages import (
 )
 
 __all__ = [
+    "DEFAULT_COMMAND_COPIES",
     "FIRMWARE_COMPONENT_ID",
     "G0_M_S2",
     "MAX_OUTPUTS",
@@ -54,6 +55,8 @@ _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LEAK = mavlink.MAV_SYS_STATUS_SENSOR_LEAK
 _INT16 = (-32768, 32767)
 _USEC_WRAP = 1 << 32  # SERVO_OUTPUT_RAW.time_usec is a uint32: it wraps every 71.6 min
+DEFAULT_COMMAND_COPIES = 2
+"""Each SERVO_OUTPUT_RAW goes on the wire twice (docs/firmware-link.md, "Topside → firmware")."""
 
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _ID_SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
@@ -93,6 +96,8 @@ class LinkHealth:
     """good frames whose contents fail validation (non-finite values, wrong servo port)."""
     time_resets: int = 0
     """timestamps that went backwards (a peer restart)."""
+    repeats: int = 0
+    """firmware side: copies of the last command (the same stamp and values) ignored."""
 
     def alive(self, now_s: float, timeout_s: float) -> bool:
         """True when a good frame from the peer arrived within ``timeout_s`` of ``now_s``."""
@@ -258,6 +263,11 @@ class TopsideLink:
     to ``[pwm.min_us, pwm.max_us]`` and rounded), counts each change in ``sanitised_outputs``,
     and raises ``ValueError`` only for a structural error (more than 16 outputs, a negative or
     non-integer sample time), which is a programming error, not bad data.
+
+    Each command goes on the wire ``command_copies`` times (default 2), the same frame back to
+    back: a noisy tether loses a command only when it damages every copy (at a 1 % byte error
+    rate, 25 % of single 28-byte commands but 6 % of pairs). The firmware ignores a copy of the
+    command it has just decoded (``FirmwareLink``: the same stamp and values).
     """
 
     def __init__(
@@ -267,7 +277,11 @@ class TopsideLink:
         firmware_component_id: int = FIRMWARE_COMPONENT_ID,
         *,
         pwm: PwmRange | None = None,
+        command_copies: int = DEFAULT_COMMAND_COPIES,
     ) -> None:
+        if type(command_copies) is not int or not 1 <= command_copies <= 4:
+            raise ValueError(f"command_copies must be an integer in [1, 4], got {command_copies!r}")
+        self.command_copies = command_copies
         self.system_id = _check_id("system_id", system_id)
         self.component_id = _check_id("component_id", component_id)
         self.firmware_component_id = _check_id("firmware_component_id", firmware_component_id)
@@ -341,7 +355,8 @@ class TopsideLink:
         return FirmwareHeartbeat(armed=bool(m.base_mode & _ARMED))  # the only one left: HEARTBEAT
 
     def encode_command(self, cmd: ThrusterCommand) -> bytes:
-        """SERVO_OUTPUT_RAW: time_usec = answered sample's time_boot_ms × 1000 (mod 2³²), port 0."""
+        """SERVO_OUTPUT_RAW: time_usec = answered sample's time_boot_ms × 1000 (mod 2³²), port 0;
+        the frame ``command_copies`` times (the same bytes, the same sequence number)."""
         t_ms = cmd.sample_time_ms
         if isinstance(t_ms, bool) or not isinstance(t_ms, int) or t_ms < 0:
             raise ValueError(f"sample_time_ms must be a non-negative integer, got {t_ms!r}")
@@ -358,8 +373,9 @@ class TopsideLink:
                 raw[k] = round(min(max(v, lo), hi) if math.isfinite(v) else neutral)
         frame = self._encoder.pack(self._servo_cls((t_ms * 1000) % _USEC_WRAP, 0, *raw))
         if self.on_frame is not None:
-            self.on_frame(frame)
-        return frame
+            for _ in range(self.command_copies):
+                self.on_frame(frame)
+        return frame * self.command_copies
 
     def encode_heartbeat(self, hb: TopsideHeartbeat) -> bytes:
         """HEARTBEAT from the autopilot component; SAFETY_ARMED in base_mode when armed."""
@@ -384,7 +400,10 @@ class FirmwareLink:
     Decodes SERVO_OUTPUT_RAW (port 0) and HEARTBEAT from the topside component into
     :class:`ThrusterCommand` (the first ``output_count`` raw values, 0 = output unused) and
     :class:`TopsideHeartbeat`; encodes samples, heartbeats and status. Range checks of the PWM
-    values are the firmware's job (it clamps), not the codec's.
+    values are the firmware's job (it clamps), not the codec's. A command equal to the last one
+    decoded (the same ``time_usec`` and servo values: the topside sends each one twice) is a
+    repeat: counted in ``health.repeats`` and not returned, so ``health.samples`` (SYS_STATUS
+    ``errors_count2``) counts commands, not copies.
     """
 
     def __init__(
@@ -409,6 +428,8 @@ class FirmwareLink:
         self._press_cls = mavlink.MAVLink_scaled_pressure_message
         self._pos_cls = mavlink.MAVLink_local_position_ned_message
         self._servo_fields = tuple(f"servo{k}_raw" for k in range(1, output_count + 1))
+        self._servo_all = tuple(f"servo{k}_raw" for k in range(1, MAX_OUTPUTS + 1))
+        self._last_command: tuple[int, ...] | None = None
 
     def receive(self, data: bytes, now_s: float) -> list[FirmwareInbound]:
         out: list[FirmwareInbound] = []
@@ -425,6 +446,11 @@ class FirmwareLink:
                 if m.port != 0:
                     h.invalid_frames += 1
                     continue
+                key = (m.time_usec, *(getattr(m, name) for name in self._servo_all))
+                if key == self._last_command:
+                    h.repeats += 1  # a copy of the command just decoded
+                    continue
+                self._last_command = key
                 t_ms = m.time_usec // 1000
                 self._stamps.update(t_ms)
                 raw = tuple(getattr(m, name) for name in self._servo_fields)

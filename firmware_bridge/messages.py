@@ -50,8 +50,8 @@ class FirmwareStatus:
     """frames from the topside the firmware rejected by their CRC (SYS_STATUS errors_comm,
     saturating at 65535); None when not decoded from the wire."""
     commands_received: int | None = field(default=None, compare=False)
-    """SERVO_OUTPUT_RAW frames the firmware decoded, modulo 65536 (SYS_STATUS errors_count2);
-    0 from a firmware that does not count them."""
+    """SERVO_OUTPUT_RAW commands the firmware decoded (a copy of the last one is not counted),
+    modulo 65536 (SYS_STATUS errors_count2); 0 from a firmware that does not count them."""
 
 
 @dataclass(frozen=True, slots=True)

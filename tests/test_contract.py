@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.config import PlantConfig, load_vehicle
 from firmware_bridge.link import LinkHealth, MavlinkFramer, TopsideLink
-from firmware_bridge.messages import FirmwareHeartbeat, ImuSample
+from firmware_bridge.messages import FirmwareHeartbeat, ImuSample, ThrusterCommand
 from firmware_bridge.transport import open_pty_pair, open_stream, stream_from_fd
 from sitl.firmware import run_firmware
 from sitl.hil import firmware_command, run_hil
@@ -294,6 +294,30 @@ async def test_corrupted_and_truncated_frames_are_counted_and_never_acted_on(kin
     assert health.crc_errors == 2 and health.dropped_bytes >= 17 + 30
     status = f.top.status_frames[-1]  # the SYS_STATUS at 2 s of plant time
     assert (status.errors_comm, status.errors_count1) == (health.crc_errors, health.dropped_bytes)
+
+
+@pytest.mark.parametrize("kind", FIRMWARES)
+async def test_each_command_twice_a_copy_is_ignored_and_a_damaged_first_copy_costs_nothing(kind: str) -> None:
+    """The topside sends every command twice (TopsideLink's default): the firmware applies the
+    second copy when the first is damaged, ignores it otherwise, and counts commands, not copies,
+    in SYS_STATUS errors_count2."""
+    top_link = TopsideLink(pwm=PWM)
+    assert top_link.command_copies == 2
+
+    def script(k: int, imu: ImuSample) -> list[bytes]:
+        pwm = (1600 + k,) * N
+        cmd = top_link.encode_command(ThrusterCommand(imu.time_boot_ms, pwm))
+        if k == 5:
+            bad = bytearray(cmd)
+            bad[14] ^= 0x04  # the first copy's payload: a CRC error, the second copy answers
+            cmd = bytes(bad)
+        return [(heartbeat(True) if k % 20 == 0 else b"") + cmd]
+
+    f = await fly(kind, Topside(script, first=heartbeat(True), stop_after=45), watchdog_s=0.2)
+    pwm = [p for _, p in f.sim.periods]
+    assert all(p == [1600 + i] * N for i, p in enumerate(pwm[:40]))  # sample 5 too: never neutral
+    status = f.top.status_frames[-1]  # the SYS_STATUS at 2 s of plant time: 40 commands before it
+    assert status.errors_comm == 1 and status.errors_count2 == 40
 
 
 @pytest.mark.parametrize("kind", FIRMWARES)

@@ -123,14 +123,33 @@ def test_command_round_trip_and_wire_format() -> None:
     data = top.encode_command(ThrusterCommand(2350, pwm)) + top.encode_heartbeat(TopsideHeartbeat(True))
     cmd, hb = fw.receive(data, 5.0)
     assert cmd == ThrusterCommand(2350, pwm) and hb == TopsideHeartbeat(True)
-    raw, raw_hb = frames_of(data)
+    raw, copy, raw_hb = frames_of(data)  # each command goes twice, the same frame
     assert raw.get_type() == "SERVO_OUTPUT_RAW" and raw.time_usec == 2_350_000 and raw.port == 0
     assert (raw.get_srcSystem(), raw.get_srcComponent()) == (1, 1)
+    assert copy.get_msgbuf() == raw.get_msgbuf()
     outputs = [getattr(raw, f"servo{k}_raw") for k in range(1, 17)]
     assert outputs == [*pwm, *[0] * 10]  # outputs beyond the thruster count are 0
-    assert len(data) - len(raw_hb.get_msgbuf()) == 28  # the zero tail is trimmed: 6 outputs, 28 B
+    assert len(data) - len(raw_hb.get_msgbuf()) == 2 * 28  # the zero tail is trimmed: 6 outputs, 28 B
     assert raw_hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    assert fw.health.samples == 1 and fw.health.last_seen_s == 5.0
+    assert fw.health.samples == 1 and fw.health.repeats == 1 and fw.health.last_seen_s == 5.0
+    assert len(TopsideLink(command_copies=1).encode_command(ThrusterCommand(2350, pwm))) == 28
+
+
+def test_a_repeated_command_is_ignored_once_decoded_and_used_when_the_first_copy_is_lost() -> None:
+    """The firmware ignores a copy of the command it has just decoded (the same stamp and values),
+    counts commands, not copies, and takes the second copy when the first was damaged."""
+    top, fw = TopsideLink(pwm=PwmRange(1100, 1900, 1500)), FirmwareLink(output_count=6)
+    pwm = (1500, 1620, 1380, 1500, 1900, 1100)
+    first = top.encode_command(ThrusterCommand(50, pwm))
+    assert [m.sample_time_ms for m in fw.receive(first, 0.0)] == [50]
+    damaged = bytearray(top.encode_command(ThrusterCommand(100, pwm)))
+    damaged[14] ^= 0x10  # a bit of the first copy's payload
+    assert fw.receive(bytes(damaged), 0.1) == [ThrusterCommand(100, pwm)]  # the second copy
+    neutral = top.encode_command(ThrusterCommand(100, (1500,) * 6))  # same stamp, other values
+    assert fw.receive(neutral, 0.2) == [ThrusterCommand(100, (1500,) * 6)]
+    assert (fw.health.samples, fw.health.repeats, fw.health.crc_errors) == (3, 2, 1)
+    with pytest.raises(ValueError, match="command_copies"):
+        TopsideLink(command_copies=0)
 
 
 def test_encode_command_sanitises_values_and_rejects_structural_errors() -> None:

@@ -194,6 +194,12 @@ static void on_topside_frame(void *arg, const rovfw_frame_t *fr)
         raw[8] = s.servo9_raw; raw[9] = s.servo10_raw; raw[10] = s.servo11_raw;
         raw[11] = s.servo12_raw; raw[12] = s.servo13_raw; raw[13] = s.servo14_raw;
         raw[14] = s.servo15_raw; raw[15] = s.servo16_raw;
+        if (fw->have_cmd && s.time_usec == fw->cmd_usec && memcmp(raw, fw->cmd_raw, sizeof raw) == 0) {
+            h->repeats++; /* a copy of the command just decoded: the topside sends each twice */
+            return;
+        }
+        memcpy(fw->cmd_raw, raw, sizeof raw);
+        fw->cmd_usec = s.time_usec;
         for (k = 0u; k < fw->cfg.output_count; ++k) {
             fw->cmd_us[k] = raw[k];
         }
@@ -376,10 +382,12 @@ size_t rovfw_telemetry(rovfw_t *fw, const rovfw_power_t *p, uint8_t *out, size_t
     if (put(&msg, out, cap, &n) == 0u) {
         return 0u;
     }
-    /* errors_comm: CRC errors, errors_count1: dropped bytes (topside → firmware, saturating) */
+    /* errors_comm: CRC errors, errors_count1: dropped bytes (topside → firmware, saturating);
+     * errors_count2: the commands decoded, modulo 65536 (the topside's command-loss rate) */
     mavlink_msg_sys_status_pack_chan(sys, ROVFW_FIRMWARE_COMPONENT, MAVLINK_COMM_0, &msg, 0u, 0u, 0u,
                                      0u, volt_mv, current_ca, -1, 0u, sat16(fw->health.crc_errors),
-                                     sat16(fw->health.dropped_bytes), 0u, 0u, 0u,
+                                     sat16(fw->health.dropped_bytes),
+                                     (uint16_t)(fw->health.commands & 0xFFFFu), 0u, 0u,
                                      MAV_SYS_STATUS_SENSOR_LEAK, MAV_SYS_STATUS_SENSOR_LEAK, health_ext);
     if (put(&msg, out, cap, &n) == 0u) {
         return 0u;

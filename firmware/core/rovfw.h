@@ -57,7 +57,8 @@ typedef struct {
     uint32_t frames, ignored_frames, invalid_frames;
     uint32_t crc_errors;    /* once per damaged stretch */
     uint32_t dropped_bytes; /* bytes not in any good frame */
-    uint32_t commands;      /* SERVO_OUTPUT_RAW from the topside */
+    uint32_t commands;      /* SERVO_OUTPUT_RAW from the topside, repeats not counted */
+    uint32_t repeats;       /* copies of the last command (same time_usec and values) ignored */
     uint32_t unmatched_commands;
     uint32_t watchdog_trips;
     bool heard; /* a good frame from the topside has arrived */
@@ -81,6 +82,8 @@ typedef struct {
     rovfw_health_t health;
     rovfw_framer_t framer;
     uint16_t cmd_us[ROVFW_MAX_OUTPUTS];
+    uint16_t cmd_raw[ROVFW_MAX_OUTPUTS]; /* all 16 values of the last command, to spot its copy */
+    uint32_t cmd_usec;                   /* its time_usec */
     bool have_cmd;
     uint32_t cmd_ms;       /* now_ms of the last command */
     uint64_t cmd_stamp_ms; /* its time_usec / 1000 */
