@@ -54,18 +54,23 @@ def test_the_bias_integrates_sigma_and_is_added_to_the_command() -> None:
     assert tau1 == pytest.approx(lam1 * math.tanh(0.6) + 0.1)  # Λ_1 tanh(σ0 σ) + d̂_1
 
 
-def test_the_bias_is_bounded_and_does_not_grow_while_saturated() -> None:
+def test_the_bias_is_bounded_and_its_clamp_is_the_anti_windup() -> None:
     c = raci(Gamma_b=1000.0, bias_max=5.0)
     for _ in range(20):
         step(c, 0.1, 0.0)
     assert c.bias[Z] == 5.0
+    for _ in range(20):
+        step(c, 0.1, 0.0, sat=True)
+    assert c.bias[Z] == 5.0  # saturated or not, never past d_max
+    # a saturated step integrates like any other: freezing exactly the steps where the noisy
+    # flag is up (where σ is largest) biased d̂ low and left an offset (autopilot/control/raci.py)
     c2 = raci(Gamma_b=10.0, bias_max=20.0)
     step(c2, 0.1, 0.0)
     held = c2.bias[Z]
     step(c2, 0.1, 0.0, sat=True)
-    assert c2.bias[Z] == held  # |d̂| would grow: frozen
+    assert c2.bias[Z] == pytest.approx(2.0 * held)
     step(c2, -0.2, 0.0, sat=True)
-    assert c2.bias[Z] < held  # shrinking is allowed
+    assert c2.bias[Z] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_leakage_brings_lambda_back_to_its_floor_once_sigma_is_small() -> None:

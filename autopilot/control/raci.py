@@ -26,8 +26,13 @@ large switching gain (Slotine & Li, Applied Nonlinear Control, §7.3, "integral 
 Implementation choices, beyond RAC's (autopilot.control.rac):
 
 - τ at step k uses Λ_k and d̂_k, both before the update (explicit Euler, causal);
-- anti-windup: while the allocator reports the axis saturated, d̂ does not grow in the
-  direction of σ (it may still shrink), as Λ does not grow;
+- anti-windup on d̂ is its clamp |d̂| ≤ d_max (``bias_max``, the axis' authority), not a freeze
+  while the allocator reports the axis saturated (Λ keeps that freeze). Under sensor noise the
+  flag flickers on the steps where σ is largest, so freezing just those steps biases d̂ low:
+  a steady offset that grows with the noise. Measured on Leonard, S2 with every sensor's noise
+  × 3: 18 mm mean offset with the freeze, 50 % of the steps saturated; p90 depth RMSE over 24
+  holdable plants of the *training* family 0.0150 → 0.0096 m (paper reference), 0.0145 →
+  0.0094 m (S2), 0.1425 → 0.1291 m (S1-C1) with the same gains (docs/control.md);
 - the leakage acts only above the floor and never takes Λ below λ;
 - ``Gamma_b = 0`` and ``leak = 0`` give back the paper's law exactly (tested).
 """
@@ -40,7 +45,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from autopilot.config import RaciAxisParams
-from autopilot.control.base import N_AXES, as_flags, as_floats, check_params
+from autopilot.control.base import N_AXES, as_floats, check_params
 from autopilot.control.rac import RacController
 
 
@@ -77,7 +82,6 @@ class RaciController(RacController):
     ) -> np.ndarray:
         """RAC's τ and Λ update, then the bias and the leakage (explicit Euler, gains before)."""
         tau = super().update(e, e_dot, eta, dt_s, saturated)  # validates e, ė, the flags and dt
-        sat = as_flags(saturated)
         ev, edv = as_floats(e), as_floats(e_dot)
         dt = float(dt_s)
         dt_ok = math.isfinite(dt)
@@ -96,10 +100,8 @@ class RaciController(RacController):
             if not integrate:
                 continue
             s = self.sigma[i]
-            step = p.Gamma_b * s * dt
-            if sat[i] and abs(d_hat + step) > abs(d_hat):
-                step = 0.0  # anti-windup: |d̂| does not grow while the axis is saturated
-            bias[i] = max(-p.bias_max, min(p.bias_max, d_hat + step))
+            # no conditional freeze while saturated: the clamp |d̂| ≤ d_max bounds the windup
+            bias[i] = max(-p.bias_max, min(p.bias_max, d_hat + p.Gamma_b * s * dt))
             if p.leak > 0.0 and Lambda[i] > p.lambda_min:
                 # leakage towards λ (σ-modification), never through the floor
                 Lambda[i] = max(p.lambda_min, Lambda[i] - p.leak * (Lambda[i] - p.lambda_min) * dt)
