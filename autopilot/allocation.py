@@ -13,13 +13,23 @@ block's own τ keeps its direction. On a fully coupled layout there is one block
 the plain uniform scaling of the whole demand.
 
 Within a block, axes may have priorities (PX4's allocator desaturates in a fixed axis order
-too). τ is split by level, τ = τ₀ + τ₁ (level 0 first); f = s₀ T⁺τ₀ + s₁ T⁺τ₁, with s₀ the
-largest scale in (0, 1] that keeps level 0 alone feasible and s₁ the largest that then fits
-level 1 into the headroom left. The default (``DEFAULT_PRIORITY``) puts roll and pitch last: on a
-passively stable ROV a few degrees of pitch matter less than depth, and a pitch demand that
-cancels a shifted centre of gravity must not take the vertical thrusters away from depth (or
-freeze depth's adaptation through its saturation flag). With every axis on one level this is
-the uniform scaling above.
+too). τ is split by level, τ = τ₀ + τ₁ (level 0 first). Level 0 goes first along T⁺τ₀, scaled by
+the largest s₀ in (0, 1] that keeps it feasible; while s₀ < 1 it is then *redistributed*: the
+thrusters that reached a limit are frozen there and the rest of τ₀, (1 − s₀) τ₀, is sent through
+the pseudo-inverse of the block's level-0 rows over the thrusters still free, T₀,F⁺, until it is
+delivered or no free thruster can add to it without turning its direction. That pseudo-inverse
+no longer demands zero roll and pitch: a saturated depth demand uses every vertical thruster's
+capacity even at the cost of a pitch moment. Level 1 is then the level-1 demand minus what level
+0 left on those axes, r₁ = τ₁ − (T f₀)₁, sent through T⁺ (which leaves the level-0 axes alone) and
+scaled by the largest s₁ that fits the headroom left. The default (``DEFAULT_PRIORITY``) puts roll
+and pitch last: on a passively stable ROV a few degrees of pitch matter less than depth, and a
+pitch demand that cancels a shifted centre of gravity (or a weak thruster's pitch balance) must
+not take the vertical thrusters away from depth (or freeze depth's adaptation through its
+saturation flag). Where nothing saturates, f = T⁺τ exactly as without priorities; where T⁺τ₀
+saturates with its thrusters reaching their limits together (Leonard's healthy heave), there is
+nothing to redistribute and f is the plain scaling. With every axis on one level the level-0 rows
+of a square block leave no freedom once a thruster saturates, and this is the uniform scaling
+above.
 
 A degraded layout (a dead or weak thruster, ``health_scaled``) may leave fewer than 6
 independent axes. With ``allow_lost_axes`` the allocator then serves the axes that
@@ -41,6 +51,8 @@ import numpy as np
 from autopilot.config import ThrusterConfig
 
 _RANK_TOL = 1e-6
+_TIE = 1e-9
+"""Relative distance to a limit at which a thruster counts as on it (ties of rounding)."""
 DEFAULT_PRIORITY: tuple[int, ...] = (0, 0, 0, 1, 1, 0)
 """Level per axis (x y z roll pitch yaw), 0 served first: roll and pitch yield to the rest."""
 
@@ -55,6 +67,9 @@ class AllocationResult:
     """1.0 when τ was feasible, s < 1 when it had to be scaled, 0.0 for a non-finite τ."""
     saturated: np.ndarray
     """(6,) bool: axes whose demanded component could not be delivered in full."""
+
+
+_RedistributionMap = tuple[list[list[float]], list[list[float]] | None]
 
 
 KEEP_ORDER: tuple[int, ...] = (2, 5, 0, 1, 3, 4)
@@ -100,7 +115,7 @@ def controllable_axes(T: np.ndarray, priority: tuple[int, ...] | None = None) ->
 
 
 class Allocator:
-    """Pseudo-inverse allocation with direction-preserving scaling."""
+    """Pseudo-inverse allocation with direction-preserving scaling and level-0 redistribution."""
 
     def __init__(
         self,
@@ -154,9 +169,17 @@ class Allocator:
         for b, (_, thrusters) in enumerate(self.blocks):
             for i in thrusters:
                 self._block_of_thruster[i] = b
+        self._T_rows = T.tolist()
+        self._block_thrusters = [list(thr) for _, thr in self.blocks]
+        self._rows0 = [[j for j in axes if levels[j] == 0] for axes, _ in self.blocks]
+        """each block's level-0 (kept) axes: the rows its redistribution keeps exact."""
+        self._rows1 = [[j for j in axes if levels[j] == 1] for axes, _ in self.blocks]
+        self._redistribution: dict[tuple[int, tuple[int, ...]], _RedistributionMap] = {}
+        """(block, free thrusters) → (T₀,F⁺ rows, T₀,F T₀,F⁺ when not the identity); built on first use."""
 
     def allocate(self, tau: np.ndarray) -> AllocationResult:
-        """f = s₀ T⁺τ₀ + s₁ T⁺τ₁ per block, each s the largest in (0, 1] that stays feasible."""
+        """Per block: f₀ = s₀ T⁺τ₀, redistributed over the free thrusters while s₀ < 1, then
+        f = f₀ + s₁ T⁺(τ₁ − (T f₀)₁), each s the largest in (0, 1] that stays feasible."""
         t = np.asarray(tau, dtype=float)
         if t.shape != (6,):
             raise ValueError(f"tau must have shape (6,), got {t.shape}")
@@ -176,12 +199,25 @@ class Allocator:
             elif fi < lo:
                 scales[b] = min(scales[b], lo / fi)
         s = min(scales)
+        redistributed: list[int] = []
         if s < 1.0:
             f = [fi * scales[b] for fi, b in zip(f, block_of, strict=True)]
-        if self._low and any(tl[i] != 0.0 for i in self._low):
+            for b, sb in enumerate(scales):
+                if sb < 1.0:
+                    s_new = self._redistribute(b, f, high, sb)
+                    if s_new is not None:
+                        scales[b] = s_new
+                        redistributed.append(b)
+            s = min(scales)
+        if self._low and (redistributed or any(tl[i] != 0.0 for i in self._low)):
             low = [0.0] * 6
             for i in self._low:
                 low[i] = tl[i]
+            T_rows = self._T_rows
+            for b in redistributed:
+                # what level 0 left on this block's level-1 axes (its pitch moment, say)
+                for j in self._rows1[b]:
+                    low[j] -= sum(tj * fi for tj, fi in zip(T_rows[j], f, strict=True))
             g = self._pinv(low)
             s_low = [1.0] * len(self.blocks)
             for fi, gi, lo, hi, b in zip(f, g, lo_lim, hi_lim, block_of, strict=True):
@@ -192,7 +228,7 @@ class Allocator:
                     s_low[b] = min(s_low[b], min(lo - fi, 0.0) / gi)
             f = [fi + gi * s_low[b] for fi, gi, b in zip(f, g, block_of, strict=True)]
             s = min(s, *s_low)
-        if s < 1.0:
+        if s < 1.0 or redistributed:
             # Clip only guards the last ulp of rounding; the scales already make f feasible.
             f_arr = np.array([min(hi, max(lo, fi)) for fi, lo, hi in zip(f, lo_lim, hi_lim, strict=True)])
             achieved = self.T @ f_arr
@@ -203,6 +239,76 @@ class Allocator:
         for i in self._lost:
             saturated[i] = tl[i] != 0.0
         return AllocationResult(f_arr, self.T @ f_arr, 1.0, saturated)
+
+    def _redistribute(self, b: int, f: list[float], high: list[float], s: float) -> float | None:
+        """Deliver more of block ``b``'s level-0 demand than T⁺ could (it stopped at s < 1).
+
+        Thrusters on a limit are frozen there; the rest, (1 − s) τ₀, goes through the
+        pseudo-inverse of the level-0 rows over the free thrusters (exact on those rows, so
+        level 0 keeps its direction; free on level 1) as far as the next thruster's limit,
+        which is then frozen too, until τ₀ is delivered or the free thrusters cannot go on.
+        Updates ``f`` in place; returns the new s, or None when no thrust changed.
+        """
+        rows = self._rows0[b]
+        if not rows:
+            return None
+        lo_lim, hi_lim = self._lo, self._hi
+        thrusters = self._block_thrusters[b]
+        frozen = {i for i in thrusters if not lo_lim[i] * (1.0 - _TIE) < f[i] < hi_lim[i] * (1.0 - _TIE)}
+        t0 = [high[j] for j in rows]
+        tol = 1e-9 * max(1.0, max(abs(x) for x in t0))
+        changed = False
+        for _ in thrusters:
+            free = tuple(i for i in thrusters if i not in frozen)
+            if not free:
+                break
+            pinv_rows, range_map = self._redistribution_map(b, free)
+            rest = 1.0 - s
+            delta = [rest * x for x in t0]
+            if range_map is not None and any(
+                abs(dj - sum(m * dk for m, dk in zip(mrow, delta, strict=True))) > tol
+                for dj, mrow in zip(delta, range_map, strict=True)
+            ):
+                break  # the free thrusters cannot give this direction: stop, direction kept
+            d = [sum(p * dk for p, dk in zip(prow, delta, strict=True)) for prow in pinv_rows]
+            u = 1.0
+            reach: list[tuple[float, int]] = []
+            for i, di in zip(free, d, strict=True):
+                if di > 0.0:
+                    r = (hi_lim[i] - f[i]) / di
+                elif di < 0.0:
+                    r = (lo_lim[i] - f[i]) / di
+                else:
+                    continue
+                reach.append((r, i))
+                u = min(u, r)
+            u = max(u, 0.0)
+            if u > 0.0:
+                changed = True
+                for i, di in zip(free, d, strict=True):
+                    f[i] += u * di
+            if u >= 1.0:
+                s = 1.0
+                break
+            s += u * rest
+            for r, i in reach:
+                if r <= u * (1.0 + _TIE) + 1e-15:
+                    frozen.add(i)
+        return s if changed else None
+
+    def _redistribution_map(self, b: int, free: tuple[int, ...]) -> _RedistributionMap:
+        """T₀,F⁺ for block ``b``'s level-0 rows over the ``free`` thrusters (cached), and
+        T₀,F T₀,F⁺ when that is not the identity (the free thrusters do not span the rows)."""
+        key = (b, free)
+        m = self._redistribution.get(key)
+        if m is None:
+            A = self.T[np.ix_(self._rows0[b], free)]
+            P = np.linalg.pinv(A, rcond=_RANK_TOL)
+            AP = A @ P
+            exact = bool(np.allclose(AP, np.eye(len(self._rows0[b])), rtol=0.0, atol=1e-9))
+            m = (P.tolist(), None if exact else AP.tolist())
+            self._redistribution[key] = m
+        return m
 
     @property
     def lost_axes(self) -> tuple[str, ...]:
