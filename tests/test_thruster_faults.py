@@ -112,6 +112,92 @@ def test_weak_vertical_thruster_keeps_every_axis() -> None:
     assert weak.rmse(weak.yaw_err_true_rad, 10.0) < 0.014
 
 
+def test_told_weak_vertical_thruster_flies_s1c1_pushes_as_untold_and_holds_better() -> None:
+    # S1-C1 with T5 at half thrust from 10 s, seed 1. Depth RMSE from 10 s measured: untold
+    # 0.0659 m, told 0.0685 m (0.296 m when level 0 also had to keep pitch balanced: 32 N of depth
+    # authority instead of 54 N). Both put every vertical thruster at full thrust through each
+    # push; the told RAC meets the push with a lower Λ_z (it held better before), so it sinks a
+    # little more in pushes 1 and 3 (0.249 and 0.303 m, untold 0.244 and 0.276 m) and less in
+    # push 2 (0.197 m, untold 0.202 m). Between the pushes told holds 5.1-5.8 mm, untold 6.0-6.7.
+    untold = fly_with_gcs(LEONARD, _dead(efficiency=0.5))
+    told = fly_with_gcs(LEONARD, _dead(efficiency=0.5), param_sets=((10.0, "MOT_5_HEALTH", 0.5),))
+    assert told.first("No axis lost (thr 5@50%)") == pytest.approx(10.0)
+    told_rmse, untold_rmse = told.rmse(told.z_err_true_m, 10.0), untold.rmse(untold.z_err_true_m, 10.0)
+    assert 0.062 < untold_rmse < 0.070
+    assert told_rmse < 0.071 and told_rmse < 1.06 * untold_rmse
+    for a, b in HOLDS:
+        assert told.rmse(told.z_err_true_m, a, b) < 0.0061
+        assert told.rmse(told.z_err_true_m, a, b) < 0.93 * untold.rmse(untold.z_err_true_m, a, b)
+    # pitch in the last hold: told −0.005 rad, untold −0.011 rad (the told allocation balances it)
+    last = [p for t, p in zip(told.t_s, told.pitch_true_rad, strict=True) if 50.0 <= t < 60.0]
+    assert abs(sum(last) / len(last)) < 0.008
+    assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.014
+    assert all(1100 <= p <= 1900 for row in told.pwm_us for p in row)
+
+
+def test_told_weak_thruster_gives_depth_its_full_authority_at_the_cost_of_pitch() -> None:
+    core = ControlCore(LEONARD)
+    core.set_thruster_health([1, 1, 1, 1, 0.5, 1])
+    a = core.allocator
+    up = a.allocate(np.array([0, 0, -100.0, 0, 0, 0]))  # more than any layout gives
+    # every vertical thruster at its forward limit: 21.6 + 21.6 + 0.5 × 21.6 (T⁺ alone: 32.4 N)
+    assert up.tau_achieved[2] == pytest.approx(-54.0) and up.saturated[2]
+    assert up.tau_achieved[4] == pytest.approx(0.15 * 43.2 - 0.30 * 10.8) and up.saturated[4]
+    down = a.allocate(np.array([0, 0, 100.0, 0, 0, 0]))
+    assert down.tau_achieved[2] == pytest.approx(2.5 * 16.6) and down.saturated[2]  # T⁺ alone: 24.9 N
+    # 45 N up fits with pitch given up, not with it balanced: depth exact, pitch flagged
+    r = a.allocate(np.array([0, 0, -45.0, 0, 0, 0]))
+    assert r.tau_achieved[2] == pytest.approx(-45.0) and not r.saturated[2]
+    assert r.saturated.tolist() == [False, False, False, False, True, False]
+    assert r.tau_achieved[4] > 0.5  # nose-up moment of the strong fore thrusters
+    # what fits with pitch balanced is allocated exactly as T⁺ does
+    tau = np.array([0, 0, -30.0, 0, 0.5, 0])
+    assert np.array_equal(a.allocate(tau).f_n, a.T_pinv @ tau)
+
+
+@pytest.mark.parametrize(
+    ("vehicle", "health"),
+    [("leonard", (1, 1, 1, 1, 0.5, 1)), ("leonard", (1, 1, 0, 1, 1, 1)), ("bluerov2_heavy", (1,) * 8)],
+)
+def test_redistribution_delivers_at_least_the_scaled_level0_in_its_direction(
+    vehicle: str, health: tuple[float, ...]
+) -> None:
+    v = load_vehicle(vehicle)
+    core = ControlCore(v)
+    core.set_thruster_health(health)
+    a = core.allocator
+    level0 = [i for i in range(6) if a.priority[i] == 0 and a.controllable[i]]
+    rng = np.random.default_rng(5)
+    gained = 0
+    for _ in range(300):
+        tau = rng.normal(0.0, 1.0, 6) * np.array([1, 1, 1, 0.2, 0.2, 0.2]) * rng.uniform(5.0, 150.0)
+        r = a.allocate(tau)
+        assert np.all(np.isfinite(r.f_n)) and np.all(r.f_n <= a.f_max_n) and np.all(r.f_n >= a.f_min_n)
+        assert np.array_equal(r.tau_achieved, a.T @ r.f_n)
+        tol = 1e-9 * max(1.0, float(np.max(np.abs(tau))))
+        if r.scale < 1.0:  # the flags are the truth
+            assert np.array_equal(r.saturated, np.abs(tau - r.tau_achieved) > tol)
+        # per block, level 0 keeps its direction, and at least T⁺'s uniform scale of it is delivered
+        t0 = np.where([a.priority[i] == 0 for i in range(6)], tau, 0.0)
+        f0 = a.T_pinv @ t0
+        for axes, thrusters in a.blocks:
+            rows = [i for i in axes if i in level0]
+            want, got = t0[rows], r.tau_achieved[rows]
+            if not rows or not want.any():
+                continue
+            s_pinv = 1.0
+            for i in thrusters:
+                if f0[i] > a.f_max_n[i]:
+                    s_pinv = min(s_pinv, a.f_max_n[i] / f0[i])
+                elif f0[i] < a.f_min_n[i]:
+                    s_pinv = min(s_pinv, a.f_min_n[i] / f0[i])
+            s = float(got @ want / (want @ want))
+            np.testing.assert_allclose(got, s * want, atol=1e-7 * np.linalg.norm(want))
+            assert s_pinv - 1e-9 <= s <= 1.0 + 1e-9
+            gained += s > s_pinv + 1e-6
+    assert gained > 150  # blocks that got more than T⁺ scaling: measured 171, 203, 174
+
+
 def test_restored_health_says_so() -> None:
     f = fly_with_gcs(
         LEONARD,
