@@ -30,7 +30,8 @@ from firmware_bridge.messages import (
 )
 
 __all__ = [
-    "DEFAULT_COMMAND_COPIES",
+    "DEFAULT_SAMPLE_COPIES",
+    "DEFAULT_UPLINK_COPIES",
     "FIRMWARE_COMPONENT_ID",
     "G0_M_S2",
     "MAX_OUTPUTS",
@@ -55,8 +56,11 @@ _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LEAK = mavlink.MAV_SYS_STATUS_SENSOR_LEAK
 _INT16 = (-32768, 32767)
 _USEC_WRAP = 1 << 32  # SERVO_OUTPUT_RAW.time_usec is a uint32: it wraps every 71.6 min
-DEFAULT_COMMAND_COPIES = 2
-"""Each SERVO_OUTPUT_RAW goes on the wire twice (docs/firmware-link.md, "Topside → firmware")."""
+DEFAULT_UPLINK_COPIES = 2
+"""Each SERVO_OUTPUT_RAW and HEARTBEAT goes on the wire twice (docs/firmware-link.md, "Topside →
+firmware")."""
+DEFAULT_SAMPLE_COPIES = 2
+"""Each frame of a sample goes on the wire twice (docs/firmware-link.md, "Firmware → topside")."""
 
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _ID_SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
@@ -253,6 +257,9 @@ _TOPSIDE_USES = frozenset(
     (_ID_SCALED_IMU, _ID_SCALED_PRESSURE, _ID_LOCAL_POSITION_NED, _ID_SYS_STATUS, _ID_HEARTBEAT)
 )
 
+_SAMPLE_FRAMES = frozenset((_ID_SCALED_IMU, _ID_SCALED_PRESSURE, _ID_LOCAL_POSITION_NED))
+"""Frames the firmware sends more than once; a copy (the same bytes) of the last one is ignored."""
+
 TopsideInbound = ImuSample | PressureSample | PositionSample | FirmwareStatus | FirmwareHeartbeat
 
 
@@ -264,10 +271,15 @@ class TopsideLink:
     and raises ``ValueError`` only for a structural error (more than 16 outputs, a negative or
     non-integer sample time), which is a programming error, not bad data.
 
-    Each command goes on the wire ``command_copies`` times (default 2), the same frame back to
-    back: a noisy tether loses a command only when it damages every copy (at a 1 % byte error
-    rate, 25 % of single 28-byte commands but 6 % of pairs). The firmware ignores a copy of the
-    command it has just decoded (``FirmwareLink``: the same stamp and values).
+    Each command and heartbeat goes on the wire ``copies`` times (default 2), the same frame back
+    to back: a noisy tether loses one only when it damages every copy (at a 1 % byte error rate,
+    25 % of single 28-byte commands but 6 % of pairs; a lone 21-byte heartbeat is lost 19 % of
+    the time, three in a row, the firmware's 3 s, once in 150 s). The firmware ignores a copy of
+    the command it has just decoded (``FirmwareLink``: the same stamp and values); a heartbeat
+    copy says the same thing again. In the other
+    direction the firmware sends each sample frame twice; ``receive`` ignores a frame whose bytes
+    equal the last one of its type (counted in ``health.repeats``), so each sample reaches the
+    vehicle once, from the first copy that survived.
     """
 
     def __init__(
@@ -277,11 +289,11 @@ class TopsideLink:
         firmware_component_id: int = FIRMWARE_COMPONENT_ID,
         *,
         pwm: PwmRange | None = None,
-        command_copies: int = DEFAULT_COMMAND_COPIES,
+        copies: int = DEFAULT_UPLINK_COPIES,
     ) -> None:
-        if type(command_copies) is not int or not 1 <= command_copies <= 4:
-            raise ValueError(f"command_copies must be an integer in [1, 4], got {command_copies!r}")
-        self.command_copies = command_copies
+        if type(copies) is not int or not 1 <= copies <= 4:
+            raise ValueError(f"copies must be an integer in [1, 4], got {copies!r}")
+        self.copies = copies
         self.system_id = _check_id("system_id", system_id)
         self.component_id = _check_id("component_id", component_id)
         self.firmware_component_id = _check_id("firmware_component_id", firmware_component_id)
@@ -295,6 +307,7 @@ class TopsideLink:
         self._hb_cls = mavlink.MAVLink_heartbeat_message
         self.on_frame: Callable[[bytes], None] | None = None
         """Called with every whole frame in (CRC checked) and out: a .tlog of the firmware link."""
+        self._last_sample_frame: dict[int, bytes] = {}
 
     def receive(self, data: bytes, now_s: float) -> list[TopsideInbound]:
         """Decode one read's worth of bytes; partial frames wait for the next read."""
@@ -312,6 +325,13 @@ class TopsideLink:
                 continue
             h.frames += 1
             h.last_seen_s = now_s
+            msg_id = m.get_msgId()
+            if msg_id in _SAMPLE_FRAMES:
+                buf = bytes(m.get_msgbuf())
+                if buf == self._last_sample_frame.get(msg_id):
+                    h.repeats += 1  # a copy of the frame just decoded (the firmware sends two)
+                    continue
+                self._last_sample_frame[msg_id] = buf
             decoded = self._decode(m)
             if decoded is not None:
                 out.append(decoded)
@@ -356,7 +376,7 @@ class TopsideLink:
 
     def encode_command(self, cmd: ThrusterCommand) -> bytes:
         """SERVO_OUTPUT_RAW: time_usec = answered sample's time_boot_ms × 1000 (mod 2³²), port 0;
-        the frame ``command_copies`` times (the same bytes, the same sequence number)."""
+        the frame ``copies`` times (the same bytes, the same sequence number)."""
         t_ms = cmd.sample_time_ms
         if isinstance(t_ms, bool) or not isinstance(t_ms, int) or t_ms < 0:
             raise ValueError(f"sample_time_ms must be a non-negative integer, got {t_ms!r}")
@@ -372,20 +392,21 @@ class TopsideLink:
                 self.sanitised_outputs += 1
                 raw[k] = round(min(max(v, lo), hi) if math.isfinite(v) else neutral)
         frame = self._encoder.pack(self._servo_cls((t_ms * 1000) % _USEC_WRAP, 0, *raw))
-        if self.on_frame is not None:
-            for _ in range(self.command_copies):
-                self.on_frame(frame)
-        return frame * self.command_copies
+        return self._copies(frame)
 
     def encode_heartbeat(self, hb: TopsideHeartbeat) -> bytes:
-        """HEARTBEAT from the autopilot component; SAFETY_ARMED in base_mode when armed."""
+        """HEARTBEAT from the autopilot component; SAFETY_ARMED in base_mode when armed; ``copies``
+        times."""
         base_mode = _ARMED if hb.armed else 0
         status = mavlink.MAV_STATE_ACTIVE if hb.armed else mavlink.MAV_STATE_STANDBY
         msg = self._hb_cls(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, base_mode, 0, status, 3)
-        frame = self._encoder.pack(msg)
+        return self._copies(self._encoder.pack(msg))
+
+    def _copies(self, frame: bytes) -> bytes:
         if self.on_frame is not None:
-            self.on_frame(frame)
-        return frame
+            for _ in range(self.copies):
+                self.on_frame(frame)
+        return frame * self.copies
 
 
 # --------------------------------------------------------------------------- firmware side
@@ -413,7 +434,11 @@ class FirmwareLink:
         topside_component_id: int = TOPSIDE_COMPONENT_ID,
         *,
         output_count: int = MAX_OUTPUTS,
+        sample_copies: int = DEFAULT_SAMPLE_COPIES,
     ) -> None:
+        if type(sample_copies) is not int or not 1 <= sample_copies <= 4:
+            raise ValueError(f"sample_copies must be an integer in [1, 4], got {sample_copies!r}")
+        self.sample_copies = sample_copies
         self.system_id = _check_id("system_id", system_id)
         self.component_id = _check_id("component_id", component_id)
         self.topside_component_id = _check_id("topside_component_id", topside_component_id)
@@ -466,7 +491,8 @@ class FirmwareLink:
     def encode_sample(
         self, imu: ImuSample, pressure: PressureSample, position: PositionSample | None
     ) -> bytes:
-        """SCALED_PRESSURE, [LOCAL_POSITION_NED], then SCALED_IMU last: the IMU closes the sample."""
+        """SCALED_PRESSURE, [LOCAL_POSITION_NED], then SCALED_IMU last: the IMU closes the sample.
+        Each frame ``sample_copies`` times in a row (the same bytes): P P [L L] I I by default."""
         t = pressure.time_boot_ms & 0xFFFFFFFF
         parts = [
             self._encoder.pack(
@@ -482,7 +508,7 @@ class FirmwareLink:
         gyro = [_i16(v * 1000.0) for v in imu.gyro_rad_s]  # rad/s → mrad/s
         mag = [_i16(v * 1000.0) for v in imu.mag_gauss]  # gauss → mgauss
         parts.append(self._encoder.pack(self._imu_cls(imu.time_boot_ms & 0xFFFFFFFF, *acc, *gyro, *mag)))
-        return b"".join(parts)
+        return b"".join(p * self.sample_copies for p in parts)
 
     def encode_heartbeat(self, hb: FirmwareHeartbeat) -> bytes:
         """HEARTBEAT: onboard controller, autopilot INVALID, SAFETY_ARMED while applying commands."""

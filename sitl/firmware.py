@@ -31,7 +31,13 @@ from typing import Literal
 import numpy as np
 
 from autopilot.config import PwmRange
-from firmware_bridge.link import FirmwareLink, LinkHealth, command_stamp_ms
+from firmware_bridge.link import (
+    DEFAULT_SAMPLE_COPIES,
+    DEFAULT_UPLINK_COPIES,
+    FirmwareLink,
+    LinkHealth,
+    command_stamp_ms,
+)
 from firmware_bridge.messages import (
     FirmwareHeartbeat,
     FirmwareStatus,
@@ -70,18 +76,27 @@ _IDLE_CURRENT_A = 0.3
 _CURRENT_PER_N_A = 0.2
 
 
-def link_budget(rate_hz: float, baud: int, *, with_position: bool = False) -> dict[str, float]:
-    """Wire time of one sample and one command at ``baud``, and the busier direction's load.
+def link_budget(
+    rate_hz: float,
+    baud: int,
+    *,
+    with_position: bool = False,
+    sample_copies: int = DEFAULT_SAMPLE_COPIES,
+    command_copies: int = DEFAULT_UPLINK_COPIES,
+) -> dict[str, float]:
+    """Wire time of one sample and one command at ``baud``, every copy included, and the busier
+    direction's load.
 
-    At 115200 baud an IMU + pressure sample is 5.3 ms and an 8-output command 2.8 ms, so the
-    link tops out near 185 samples/s; ``load`` > 1 means ``rate_hz`` does not fit.
+    At 115200 baud an IMU + pressure sample is 5.3 ms and an 8-output command 2.8 ms; each sent
+    twice (the defaults), 10.6 ms and 5.6 ms, so the link tops out near 94 samples/s (185 with
+    single copies); ``load`` > 1 means ``rate_hz`` does not fit.
     """
     sample_b = _FRAME_BYTES["SCALED_IMU"] + _FRAME_BYTES["SCALED_PRESSURE"]
     if with_position:
         sample_b += _FRAME_BYTES["LOCAL_POSITION_NED"]
     byte_s = _BITS_PER_BYTE / baud
-    sample_s = sample_b * byte_s
-    command_s = _FRAME_BYTES["SERVO_OUTPUT_RAW"] * byte_s
+    sample_s = sample_copies * sample_b * byte_s
+    command_s = command_copies * _FRAME_BYTES["SERVO_OUTPUT_RAW"] * byte_s
     return {
         "sample_s": sample_s,
         "command_s": command_s,

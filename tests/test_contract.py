@@ -302,7 +302,7 @@ async def test_each_command_twice_a_copy_is_ignored_and_a_damaged_first_copy_cos
     second copy when the first is damaged, ignores it otherwise, and counts commands, not copies,
     in SYS_STATUS errors_count2."""
     top_link = TopsideLink(pwm=PWM)
-    assert top_link.command_copies == 2
+    assert top_link.copies == 2
 
     def script(k: int, imu: ImuSample) -> list[bytes]:
         pwm = (1600 + k,) * N

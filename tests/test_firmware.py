@@ -130,9 +130,10 @@ def test_sample_order_and_telemetry_rate() -> None:
     for _ in range(21):
         kinds.append(frame_types(emu.sample()))
         emu.step()
-    assert kinds[0] == ["HEARTBEAT", "SYS_STATUS", "SCALED_PRESSURE", "LOCAL_POSITION_NED", "SCALED_IMU"]
-    assert kinds[1] == ["SCALED_PRESSURE", "SCALED_IMU"]  # IMU last: it closes the sample
-    assert kinds[10] == ["SCALED_PRESSURE", "LOCAL_POSITION_NED", "SCALED_IMU"]  # position at 2 Hz
+    p, pos, imu = ["SCALED_PRESSURE"] * 2, ["LOCAL_POSITION_NED"] * 2, ["SCALED_IMU"] * 2  # twice each
+    assert kinds[0] == ["HEARTBEAT", "SYS_STATUS", *p, *pos, *imu]
+    assert kinds[1] == [*p, *imu]  # IMU last: it closes the sample
+    assert kinds[10] == [*p, *pos, *imu]  # position at 2 Hz
     assert kinds[20][:2] == ["HEARTBEAT", "SYS_STATUS"]  # 1 Hz of plant time
     assert sum("HEARTBEAT" in k for k in kinds) == 2
 
@@ -155,11 +156,15 @@ def test_bad_settings_are_rejected() -> None:
 
 
 def test_link_budget_matches_the_architecture_figures() -> None:
-    b = link_budget(20.0, 115200)
-    assert b["sample_s"] == pytest.approx(0.0053, abs=1e-4)
-    assert b["command_s"] == pytest.approx(0.0028, abs=1e-4)
-    assert 180 < b["max_rate_hz"] < 190
-    assert link_budget(200.0, 115200)["load"] > 1.0
+    one = link_budget(20.0, 115200, sample_copies=1, command_copies=1)
+    assert one["sample_s"] == pytest.approx(0.0053, abs=1e-4)
+    assert one["command_s"] == pytest.approx(0.0028, abs=1e-4)
+    assert 180 < one["max_rate_hz"] < 190
+    b = link_budget(20.0, 115200)  # every sample frame and command twice (docs/firmware-link.md)
+    assert b["sample_s"] == pytest.approx(0.0106, abs=1e-4)
+    assert b["command_s"] == pytest.approx(0.0056, abs=1e-4)
+    assert 90 < b["max_rate_hz"] < 95 and b["load"] == pytest.approx(0.21, abs=0.01)
+    assert link_budget(100.0, 115200)["load"] > 1.0
 
 
 # --------------------------------------------------------------------------- over a real pty

@@ -73,8 +73,9 @@ async def test_same_bytes_with_a_position_sensor() -> None:
     n = min(len(emu.received), len(c.received))
     assert n > 44 * 61 and emu.received[:n] == c.received[:n]
     kinds = [m.get_type() for m in mavlink.MAVLink(None).parse_buffer(bytes(c.received)) or []]
-    assert kinds[:5] == ["HEARTBEAT", "SYS_STATUS", "SCALED_PRESSURE", "LOCAL_POSITION_NED", "SCALED_IMU"]
-    assert kinds.count("LOCAL_POSITION_NED") == 5  # samples 0, 10, 20, 30, 40
+    sample = ["SCALED_PRESSURE"] * 2 + ["LOCAL_POSITION_NED"] * 2 + ["SCALED_IMU"] * 2  # each frame twice
+    assert kinds[:8] == ["HEARTBEAT", "SYS_STATUS", *sample]
+    assert kinds.count("LOCAL_POSITION_NED") == 2 * 5  # samples 0, 10, 20, 30, 40
 
 
 def test_hil_plant_reads_the_sensors_like_the_emulated_firmware() -> None:

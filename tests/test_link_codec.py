@@ -55,7 +55,8 @@ def stream_of_samples(n: int, period_ms: int = 50) -> tuple[bytes, list[bytes]]:
 def test_sample_round_trip_in_si_units() -> None:
     fw, top = FirmwareLink(), TopsideLink()
     out = top.receive(fw.encode_sample(IMU, PRESSURE, POSITION), now_s=10.0)
-    assert [type(m) for m in out] == [PressureSample, PositionSample, ImuSample]  # IMU closes the sample
+    # each frame twice (P P L L I I); the copies are ignored, the IMU closes the sample
+    assert [type(m) for m in out] == [PressureSample, PositionSample, ImuSample]
     press, pos, imu = out
     assert press.time_boot_ms == pos.time_boot_ms == imu.time_boot_ms == 1050
     assert press.pressure_pa == pytest.approx(PRESSURE.pressure_pa, abs=0.01)  # float32 hPa
@@ -65,14 +66,18 @@ def test_sample_round_trip_in_si_units() -> None:
     assert imu.accel_m_s2 == pytest.approx(IMU.accel_m_s2, abs=mg / 2 + 1e-12)
     assert imu.gyro_rad_s == pytest.approx(IMU.gyro_rad_s, abs=0.0005 + 1e-12)
     assert imu.mag_gauss == pytest.approx(IMU.mag_gauss, abs=0.0005 + 1e-12)
-    assert top.health.samples == 1 and top.health.frames == 3 and top.health.last_seen_s == 10.0
+    assert top.health.samples == 1 and top.health.frames == 6 and top.health.repeats == 3
+    assert top.health.last_seen_s == 10.0
 
 
 def test_wire_units_and_ids_read_by_an_independent_decoder() -> None:
     fw = FirmwareLink(system_id=7)
     frames = frames_of(fw.encode_sample(IMU, PRESSURE, None))
-    assert [f.get_type() for f in frames] == ["SCALED_PRESSURE", "SCALED_IMU"]
-    press, imu = frames
+    kinds = [f.get_type() for f in frames]
+    assert kinds == ["SCALED_PRESSURE", "SCALED_PRESSURE", "SCALED_IMU", "SCALED_IMU"]  # two copies
+    assert [bytes(f.get_msgbuf()) for f in frames[::2]] == [bytes(f.get_msgbuf()) for f in frames[1::2]]
+    press, _, imu, _ = frames
+    assert len(FirmwareLink(sample_copies=1).encode_sample(IMU, PRESSURE, None)) == 26 + 35 - 1  # one copy
     for f in frames:
         assert (f.get_srcSystem(), f.get_srcComponent()) == (7, mavlink.MAV_COMP_ID_PERIPHERAL)
     assert press.press_abs == pytest.approx(1042.685, abs=1e-3)  # hPa
@@ -121,18 +126,18 @@ def test_command_round_trip_and_wire_format() -> None:
     top, fw = TopsideLink(), FirmwareLink(output_count=6)
     pwm = (1500, 1620, 1380, 1500, 1900, 1100)
     data = top.encode_command(ThrusterCommand(2350, pwm)) + top.encode_heartbeat(TopsideHeartbeat(True))
-    cmd, hb = fw.receive(data, 5.0)
-    assert cmd == ThrusterCommand(2350, pwm) and hb == TopsideHeartbeat(True)
-    raw, copy, raw_hb = frames_of(data)  # each command goes twice, the same frame
+    cmd, hb, hb_copy = fw.receive(data, 5.0)  # a heartbeat copy says the same again
+    assert cmd == ThrusterCommand(2350, pwm) and hb == hb_copy == TopsideHeartbeat(True)
+    raw, copy, raw_hb, _ = frames_of(data)  # each command and heartbeat goes twice, the same frame
     assert raw.get_type() == "SERVO_OUTPUT_RAW" and raw.time_usec == 2_350_000 and raw.port == 0
     assert (raw.get_srcSystem(), raw.get_srcComponent()) == (1, 1)
     assert copy.get_msgbuf() == raw.get_msgbuf()
     outputs = [getattr(raw, f"servo{k}_raw") for k in range(1, 17)]
     assert outputs == [*pwm, *[0] * 10]  # outputs beyond the thruster count are 0
-    assert len(data) - len(raw_hb.get_msgbuf()) == 2 * 28  # the zero tail is trimmed: 6 outputs, 28 B
+    assert len(data) - 2 * len(raw_hb.get_msgbuf()) == 2 * 28  # the zero tail is trimmed: 6 outputs, 28 B
     assert raw_hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     assert fw.health.samples == 1 and fw.health.repeats == 1 and fw.health.last_seen_s == 5.0
-    assert len(TopsideLink(command_copies=1).encode_command(ThrusterCommand(2350, pwm))) == 28
+    assert len(TopsideLink(copies=1).encode_command(ThrusterCommand(2350, pwm))) == 28
 
 
 def test_a_repeated_command_is_ignored_once_decoded_and_used_when_the_first_copy_is_lost() -> None:
@@ -148,8 +153,8 @@ def test_a_repeated_command_is_ignored_once_decoded_and_used_when_the_first_copy
     neutral = top.encode_command(ThrusterCommand(100, (1500,) * 6))  # same stamp, other values
     assert fw.receive(neutral, 0.2) == [ThrusterCommand(100, (1500,) * 6)]
     assert (fw.health.samples, fw.health.repeats, fw.health.crc_errors) == (3, 2, 1)
-    with pytest.raises(ValueError, match="command_copies"):
-        TopsideLink(command_copies=0)
+    with pytest.raises(ValueError, match="copies"):
+        TopsideLink(copies=0)
 
 
 def test_encode_command_sanitises_values_and_rejects_structural_errors() -> None:
@@ -211,7 +216,7 @@ def test_random_chunking_equals_whole(cuts: list[int]) -> None:
 
 @pytest.mark.parametrize("offset", [12, 20, 33])  # bytes into the IMU frame: payload and CRC
 def test_flipped_bit_drops_only_that_frame(offset: int) -> None:
-    fw = FirmwareLink()
+    fw = FirmwareLink(sample_copies=1)  # the framing of single frames
     good = [sample_bytes(fw, k * 50) for k in range(5)]
     damaged = bytearray(good[2])
     imu_start = len(damaged) - 34
@@ -231,7 +236,7 @@ def test_flipped_bit_drops_only_that_frame(offset: int) -> None:
     [(16, 1), (60, 0)],  # plausible for SCALED_PRESSURE (CRC catches it); implausible (header check)
 )
 def test_corrupted_length_byte_does_not_swallow_the_next_frame(claimed_len: int, crc_errors: int) -> None:
-    fw = FirmwareLink()
+    fw = FirmwareLink(sample_copies=1)
     a, b, c = (sample_bytes(fw, k * 50) for k in range(3))
     damaged = bytearray(a)
     assert damaged[1] < claimed_len
@@ -247,7 +252,7 @@ def test_corrupted_length_byte_does_not_swallow_the_next_frame(claimed_len: int,
 
 
 def test_truncated_frame_is_dropped_and_the_following_ones_decoded() -> None:
-    fw = FirmwareLink()
+    fw = FirmwareLink(sample_copies=1)
     a, b, c = (sample_bytes(fw, k * 50) for k in range(3))
     truncated = a[:-7]  # the IMU frame lost its last 7 bytes on the wire
     link = TopsideLink()
@@ -276,9 +281,9 @@ def test_garbage_between_frames(seed: int) -> None:
 
 
 def test_frames_from_another_system_are_ignored_and_counted() -> None:
-    other = FirmwareLink(system_id=2)
-    wrong_comp = FirmwareLink(component_id=100)
-    mine = FirmwareLink()
+    other = FirmwareLink(system_id=2, sample_copies=1)
+    wrong_comp = FirmwareLink(component_id=100, sample_copies=1)
+    mine = FirmwareLink(sample_copies=1)
     link = TopsideLink()
     out = link.receive(sample_bytes(other, 0) + sample_bytes(wrong_comp, 0) + sample_bytes(mine, 0), 0.0)
     assert len(out) == 2 and link.health.ignored_frames == 4 and link.health.samples == 1

@@ -147,28 +147,43 @@ def clean() -> Flight:
 
 
 def test_one_percent_corruption_both_ways_holds_depth(clean: Flight) -> None:
-    """1 % of the bytes damaged each way (seed 1: 30 % of the IMU samples and 25 % of the commands
-    lost, 47 % of the control periods without a fresh command): no failsafe, the firmware never
-    neutral, the pilot warned within 8 s, errors_comm counting. Depth s.d. 2.59 mm clean,
-    7.22 mm at 1 % (2.8×: the issue's 1.5× is not met at this rate, see docs/reliability.md),
-    3.17 mm at 0.5 % (1.23×)."""
+    """1 % of the bytes damaged each way, every sample frame and every command sent twice (the
+    link's default, docs/firmware-link.md): seed 1 loses 8.8 % of the IMU samples (30 % with
+    single frames) and ≈ 6 % of the commands (25 %), 14 % of the control periods get no fresh
+    command (47 %). No failsafe, the firmware never neutral, the pilot warned within 9 s,
+    errors_comm counting. Depth s.d. 2.59 mm clean, 3.25 mm at 1 % (1.26×, within the issue's
+    1.5×; 2.79× with single frames), 2.59 mm at 0.5 % (1.00×; 1.23× with single frames)."""
     noisy = fly_depth_hold(always=LinkCondition(down_rate=0.01, up_rate=0.01))
     half = fly_depth_hold(always=LinkCondition(down_rate=0.005, up_rate=0.005))
     sd_clean, sd_noisy, sd_half = clean.depth_sd_m(), noisy.depth_sd_m(), half.depth_sd_m()
     print(f"depth s.d. clean {sd_clean * 1e3:.2f}, 1 %: {sd_noisy * 1e3:.2f}, 0.5 %: {sd_half * 1e3:.2f} mm")
+    print(f"texts {noisy.texts}, last SYS_STATUS {noisy.sys_status[-1]}")
     assert not clean.failsafes and not noisy.failsafes and not half.failsafes  # no "sensor data stale"
     assert noisy.armed_at_end and all(noisy.applying)  # the firmware never went neutral
     assert noisy.lockstep_timeouts == 0  # the wire says what it ate: lockstep never waits on it
-    assert sd_noisy <= 3.0 * sd_clean  # measured 2.79×
-    assert sd_half <= 1.5 * sd_clean  # measured 1.23×
+    assert sd_noisy <= 1.35 * sd_clean  # measured 1.26× (the issue's bar: 1.5×)
+    assert sd_half <= 1.1 * sd_clean  # measured 1.00×
+    assert noisy.emulator is not None and noisy.emulator.link.health.repeats > 0  # copies ignored
     warn = noisy.first_text("Link: ")
     # a whole window of 5 firmware reports from the link's start, and 40 % of those are lost too
-    assert warn is not None and warn <= 8.0  # measured 7.4 s
+    assert warn is not None and warn <= 9.0  # measured 8.55 s
     link_texts = [t for _, t in noisy.texts if t.startswith("Link: ")]
     assert 1 <= len(link_texts) <= 3 and all(t.endswith("% loss") for t in link_texts)  # no spam
     assert noisy.sys_status[-1][1] > 0  # errors_comm counts
-    assert noisy.sys_status[-1][2] > 3000  # drop_rate_comm, c%: measured ≈ 4700
+    assert 1000 <= noisy.sys_status[-1][2] <= 2000  # drop_rate_comm, c%: measured 1360
     assert clean.sys_status[-1][1:] == (0, 0) and not clean.texts
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_one_percent_corruption_meets_the_bar_with_other_seeds(seed: int) -> None:
+    """Not one lucky seed: 1 % both ways, depth s.d. against the clean run of the same seed.
+    Measured 1.11×, 1.12×, 1.10× (1.75×, 1.50×, 1.33× with single frames)."""
+    clean = fly_depth_hold(seed=seed)
+    noisy = fly_depth_hold(seed=seed, always=LinkCondition(down_rate=0.01, up_rate=0.01))
+    ratio = noisy.depth_sd_m() / clean.depth_sd_m()
+    print(f"seed {seed}: {ratio:.2f}× clean")
+    assert not noisy.failsafes and noisy.armed_at_end
+    assert ratio <= 1.25  # measured ≤ 1.12×
 
 
 # --------------------------------------------------------------------------- cut

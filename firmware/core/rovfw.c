@@ -360,6 +360,25 @@ static size_t put(const mavlink_message_t *msg, uint8_t *out, size_t cap, size_t
     return len;
 }
 
+/* A sample frame ROVFW_SAMPLE_COPIES times, the same bytes: the topside uses the first copy that
+ * survives the tether and ignores the others. */
+static size_t put_copies(const mavlink_message_t *msg, uint8_t *out, size_t cap, size_t *n)
+{
+    size_t len = put(msg, out, cap, n);
+    uint8_t k;
+    if (len == 0u) {
+        return 0u;
+    }
+    for (k = 1u; k < ROVFW_SAMPLE_COPIES; ++k) {
+        if (*n + len > cap) {
+            return 0u;
+        }
+        memcpy(&out[*n], &out[*n - len], len);
+        *n += len;
+    }
+    return len;
+}
+
 size_t rovfw_telemetry(rovfw_t *fw, const rovfw_power_t *p, uint8_t *out, size_t cap)
 {
     mavlink_message_t msg;
@@ -417,14 +436,14 @@ size_t rovfw_sample(rovfw_t *fw, const rovfw_reading_t *r, const rovfw_power_t *
     mavlink_msg_scaled_pressure_pack_chan(sys, ROVFW_FIRMWARE_COMPONENT, MAVLINK_COMM_0, &msg, t,
                                           (float)(r->pressure_pa / 100.0), 0.0f,
                                           i16(r->temperature_c * 100.0), 0);
-    if (put(&msg, out, cap, &n) == 0u) {
+    if (put_copies(&msg, out, cap, &n) == 0u) {
         return 0u;
     }
     if (r->has_position) {
         mavlink_msg_local_position_ned_pack_chan(sys, ROVFW_FIRMWARE_COMPONENT, MAVLINK_COMM_0, &msg, t,
                                                  (float)r->position_m[0], (float)r->position_m[1],
                                                  (float)r->position_m[2], 0.0f, 0.0f, 0.0f);
-        if (put(&msg, out, cap, &n) == 0u) {
+        if (put_copies(&msg, out, cap, &n) == 0u) {
             return 0u;
         }
     }
@@ -433,7 +452,7 @@ size_t rovfw_sample(rovfw_t *fw, const rovfw_reading_t *r, const rovfw_power_t *
         i16(r->accel_m_s2[1] * k_mg), i16(r->accel_m_s2[2] * k_mg), i16(r->gyro_rad_s[0] * 1000.0),
         i16(r->gyro_rad_s[1] * 1000.0), i16(r->gyro_rad_s[2] * 1000.0), i16(r->mag_gauss[0] * 1000.0),
         i16(r->mag_gauss[1] * 1000.0), i16(r->mag_gauss[2] * 1000.0), 0);
-    if (put(&msg, out, cap, &n) == 0u) { /* the IMU closes the sample */
+    if (put_copies(&msg, out, cap, &n) == 0u) { /* the IMU closes the sample */
         return 0u;
     }
     fw->sample_ms = t;

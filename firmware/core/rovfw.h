@@ -23,8 +23,11 @@
 #define ROVFW_TELEMETRY_PERIOD_MS 1000u
 /* MAVLink 2: 10 header + 255 payload + 2 CRC + 13 signature */
 #define ROVFW_MAX_FRAME 280u
-/* Worst case of one rovfw_sample(): HEARTBEAT + SYS_STATUS + 3 sample frames, untrimmed */
-#define ROVFW_SAMPLE_BUF 256u
+/* Each frame of a sample goes this many times, back to back (docs/firmware-link.md) */
+#define ROVFW_SAMPLE_COPIES 2u
+/* Worst case of one rovfw_sample(): HEARTBEAT + SYS_STATUS (21 + 55) + the 3 sample frames
+ * (30 + 40 + 36), untrimmed, each ROVFW_SAMPLE_COPIES times: 288 bytes */
+#define ROVFW_SAMPLE_BUF 320u
 
 typedef struct {
     uint8_t system_id;    /* vehicle system id (1 by default) */
@@ -129,7 +132,8 @@ bool rovfw_update_outputs(rovfw_t *fw, uint32_t now_ms, bool lockstep);
 void rovfw_neutralise(rovfw_t *fw);
 
 /* Frames of one sample into out: [HEARTBEAT, SYS_STATUS when due], SCALED_PRESSURE,
- * [LOCAL_POSITION_NED], SCALED_IMU. Returns the byte count (0 if cap is too small). */
+ * [LOCAL_POSITION_NED], SCALED_IMU, each sample frame ROVFW_SAMPLE_COPIES times in a row (the
+ * same bytes). Returns the byte count (0 if cap is too small). */
 size_t rovfw_sample(rovfw_t *fw, const rovfw_reading_t *r, const rovfw_power_t *p, uint8_t *out,
                     size_t cap);
 
