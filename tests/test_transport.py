@@ -100,7 +100,7 @@ async def test_pty_firmware_to_topside_with_corruption_on_the_wire(
     pty_master_and_serial: tuple[ByteStream, serial.Serial],
 ) -> None:
     stream, port = pty_master_and_serial
-    fw = FirmwareLink()
+    fw = FirmwareLink(sample_copies=1)  # the framing of single frames (copies: test_link_codec)
     samples = [sample_bytes(fw, k * 50) for k in range(6)]
     damaged = bytearray(samples[2])
     damaged[-5] ^= 0xFF  # inside the IMU frame
@@ -126,8 +126,8 @@ async def test_pty_topside_to_firmware(pty_master_and_serial: tuple[ByteStream, 
     assert received == data  # raw mode: not a byte changed (no \n → \r\n, no echo)
     fw = FirmwareLink(output_count=6)
     msgs = fw.receive(received, 0.0)
-    assert msgs[0] == TopsideHeartbeat(True)
-    assert [m.pwm_us[0] for m in msgs[1:]] == [1500 + k for k in range(20)]
+    assert msgs[:2] == [TopsideHeartbeat(True)] * 2  # the heartbeat twice; command copies ignored
+    assert [m.pwm_us[0] for m in msgs[2:]] == [1500 + k for k in range(20)]
 
 
 async def test_serial_url_on_a_pty_slave_both_ways() -> None:
