@@ -88,8 +88,8 @@ def test_lockstep_over_pty_link_with_a_mavutil_client(
             assert (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 158)
             if msg.get_type() == "HEARTBEAT":
                 armed_heartbeat |= bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            if msg.get_type() == "SCALED_IMU":
-                stamps.append(msg.time_boot_ms)
+            if msg.get_type() == "SCALED_IMU" and (not stamps or msg.time_boot_ms != stamps[-1]):
+                stamps.append(msg.time_boot_ms)  # each sample frame comes twice: answer the first
                 client.mav.servo_output_raw_send(
                     msg.time_boot_ms * 1000, 0, *[1500, 1500, 1600, 1600, 1600, 1500, 0, 0]
                 )
@@ -127,7 +127,8 @@ def test_realtime_on_a_serial_pty_slave_and_sigint(tmp_path: Path) -> None:
             assert ready, "no samples from autopilot-sitl"
             for m in mav.parse_buffer(os.read(master, 4096)) or []:
                 if m.get_type() == "SCALED_IMU":
-                    imus.append(m)
+                    if not imus or m.time_boot_ms != imus[-1].time_boot_ms:  # each frame comes twice
+                        imus.append(m)
                 elif m.get_type() == "SCALED_PRESSURE":
                     pressures.append(m)
         proc.send_signal(signal.SIGINT)
