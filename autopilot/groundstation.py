@@ -32,6 +32,7 @@ from autopilot.gcs.commands import (
     MotorTestLimits,
     RepositionTarget,
     SpeedKind,
+    ThrusterCheckRequest,
     YawTarget,
     vehicle_capabilities,
 )
@@ -50,6 +51,7 @@ from autopilot.gcs.statefiles import StateReport
 from autopilot.gcs.telemetry import TelemetryScheduler, TelemetrySnapshot
 from autopilot.guidance import Setpoint
 from autopilot.mission_runner import CurrentChanged, ItemReached, MissionFinished
+from autopilot.thruster_check import CheckResult, CheckSettings, ThrusterCheck
 from autopilot.vehicle import Vehicle
 from firmware_bridge.link import LinkHealth
 from firmware_bridge.messages import FirmwareStatus, ImuSample, PressureSample
@@ -62,6 +64,8 @@ HOME_INTERVAL_S = 2.0
 """HOME_POSITION is streamed at 0.5 Hz once home is known (and sent at once when it changes)."""
 VELOCITY_LOOKAHEAD_S = 2.0
 """A velocity target moves the depth target this far ahead (see ``_velocity_target``)."""
+THRUSTER_CHECK_LEASE_S = 0.5
+"""The thruster check renews its motor test every sample for this long: samples stop, spin stops."""
 
 _SENSORS = (
     mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -183,6 +187,8 @@ class GroundStation:
         """the last MANUAL_CONTROL heard while armed (the pilot-input failsafe's clock)."""
         self._accel_cal: tuple[AccelCalibration, Peer] | None = None
         """the simple accelerometer calibration running, and who asked for it."""
+        self._thruster_check: tuple[ThrusterCheck, ThrusterCheckRequest, Peer] | None = None
+        """the thruster check running (autopilot.thruster_check), its request and who asked."""
         self.apply_all_params()
 
     def _param(self, name: str, default: float) -> float:
@@ -197,9 +203,15 @@ class GroundStation:
             self.firmware.imu_s = now_s
             if self._accel_cal is not None:
                 self._feed_accel_cal(msg)
+            if self._thruster_check is not None:
+                self._tick_thruster_check(msg)
         elif isinstance(msg, PressureSample):
             self.firmware.pressure_s = now_s
-        elif isinstance(msg, FirmwareStatus) and self.firmware_health is not None:
+        elif isinstance(msg, FirmwareStatus):
+            if self._thruster_check is not None:
+                self._thruster_check[0].feed_current(msg.current_a)
+            if self.firmware_health is None:
+                return
             h = self.firmware_health
             counters = LinkCounters(
                 h.samples, h.gaps, h.frames, h.crc_errors, self.commands_sent,
@@ -270,6 +282,8 @@ class GroundStation:
         out = self.missions.poll(now_s) + self.params.poll(now_s)
         self._mission_events()
         out += self._failsafes(now_s)
+        if self._thruster_check is not None and not self._link_alive():
+            self._end_thruster_check(self._thruster_check[0].abort("firmware link lost"))
         if self.pilot_last_s is not None and pilot_input_timed_out(
             self.pilot_last_s, now_s, self.vehicle.pilot_params.timeout_s
         ):
@@ -572,11 +586,15 @@ class GroundStation:
         )
 
     def arm(self, force: bool) -> MavResult:
+        if self._thruster_check is not None:
+            self._end_thruster_check(self._thruster_check[0].abort("armed"))
         self.vehicle.arm()
         self._say("Armed" + (" (forced)" if force else ""), mav.MAV_SEVERITY_INFO)
         return MavResult.ACCEPTED
 
     def disarm(self) -> MavResult:
+        if self._thruster_check is not None:  # disarm is the operator's stop
+            self._end_thruster_check(self._thruster_check[0].abort("disarm"))
         if self.vehicle.armed:
             self._say("Disarmed", mav.MAV_SEVERITY_INFO)
         self.vehicle.disarm()
@@ -634,6 +652,9 @@ class GroundStation:
         )
 
     def motor_test(self, test: MotorTest) -> MavResult:
+        if self._thruster_check is not None:
+            self._say("Motor test: thruster check running", mav.MAV_SEVERITY_WARNING)
+            return MavResult.TEMPORARILY_REJECTED
         self.vehicle.motor_test(test.first - 1, test.count, test.pwm_us, test.timeout_s)
         self._say(f"Motor test: motor {test.first}, {test.pwm_us:.0f} us", mav.MAV_SEVERITY_INFO)
         return MavResult.ACCEPTED
@@ -708,6 +729,91 @@ class GroundStation:
         ack = mav.MAVLink_command_ack_message(
             mav.MAV_CMD_PREFLIGHT_CALIBRATION, int(result_code), 0, 0, peer[0], peer[1]
         )
+        self._outbox.append(Send(ack, to=peer))
+
+    def start_thruster_check(self, request: ThrusterCheckRequest, peer: Peer) -> MavResult:
+        if self._thruster_check is not None:
+            self._say("Thruster check already running", mav.MAV_SEVERITY_WARNING)
+            return MavResult.TEMPORARILY_REJECTED
+        if self._accel_cal is not None:
+            self._say("Thruster check: accel calibration running", mav.MAV_SEVERITY_WARNING)
+            return MavResult.TEMPORARILY_REJECTED
+        if not self._fresh(self.firmware.imu_s):
+            self._say("Thruster check: no IMU samples", mav.MAV_SEVERITY_WARNING)
+            return MavResult.FAILED
+        st = self.vehicle.sensors.status
+        if st is None or not math.isfinite(st.current_a):
+            self._say("Thruster check: firmware reports no current", mav.MAV_SEVERITY_WARNING)
+            return MavResult.FAILED
+        n = len(self.vehicle.core.neutral_pwm)
+        check = ThrusterCheck(n, CheckSettings(pwm_us=request.pwm_us, spin_s=request.spin_s))
+        self._thruster_check = (check, request, peer)
+        self._say(
+            f"Thruster check: {n} at {request.pwm_us:.0f} us, {check.duration_s:.0f} s", mav.MAV_SEVERITY_INFO
+        )
+        return MavResult.IN_PROGRESS
+
+    def _tick_thruster_check(self, imu: ImuSample) -> None:
+        """One IMU sample (before the vehicle's step): which thruster this step spins, or the end."""
+        assert self._thruster_check is not None
+        check = self._thruster_check[0]
+        if self.vehicle.armed:
+            result = check.abort("armed")
+        else:
+            step = check.tick(imu.time_boot_ms * 1e-3)
+            if step.result is None:
+                if step.spin is None:
+                    self.vehicle.stop_motor_test()
+                else:
+                    self.vehicle.motor_test(step.spin, 1, step.pwm_us, THRUSTER_CHECK_LEASE_S)
+                return
+            result = step.result
+        self._end_thruster_check(result)
+
+    def _end_thruster_check(self, result: CheckResult) -> None:
+        """Outputs neutral; each thruster's share and the summary as STATUSTEXT; MOT_n_HEALTH set for
+        the flagged ones only when the request said so (param3 1); the final COMMAND_ACK."""
+        assert self._thruster_check is not None
+        _, request, peer = self._thruster_check
+        self._thruster_check = None
+        if not self.vehicle.armed:
+            self.vehicle.stop_motor_test()
+        for v in result.verdicts:
+            flagged = v.verdict != "ok"
+            self._say(v.text(), mav.MAV_SEVERITY_WARNING if flagged else mav.MAV_SEVERITY_INFO)
+        ok = result.ok
+        quiet = ok and not result.flagged
+        self._say(result.text, mav.MAV_SEVERITY_INFO if quiet else mav.MAV_SEVERITY_WARNING)
+        log.info(
+            "thruster check: %s; %s",
+            result.text,
+            ", ".join(f"T{v.thruster} {v.rise_a:.3f} A {100 * v.share:.0f} %" for v in result.verdicts),
+        )
+        if ok and request.apply:
+            for v in result.flagged:
+                health = v.health
+                if health is None:
+                    continue
+                name = f"MOT_{v.thruster}_HEALTH"
+                r = self.store.set(name, health)
+                if not r.ok:
+                    ok = False
+                    self._say(f"{name}: {r.reason}"[:50], mav.MAV_SEVERITY_WARNING)
+                    continue
+                if not r.persisted:
+                    self._say(f"{name} not saved: {r.save_error}"[:50], mav.MAV_SEVERITY_WARNING)
+                self._say(f"Thruster check: {name} set to {health:g}", mav.MAV_SEVERITY_WARNING)
+                value = mav.MAVLink_param_value_message(
+                    name.encode("ascii"),
+                    float(self.store.get(name)),
+                    mav.MAV_PARAM_TYPE_REAL32,
+                    len(self.store),
+                    self.store.index_of(name),
+                )
+                self._outbox.append(Send(value))
+            self.apply_pending_params()  # the allocation rebuilt; the lost axes go out with _drain
+        result_code = MavResult.ACCEPTED if ok else MavResult.FAILED
+        ack = mav.MAVLink_command_ack_message(mav.MAV_CMD_USER_1, int(result_code), 0, 0, peer[0], peer[1])
         self._outbox.append(Send(ack, to=peer))
 
     # -- telemetry --------------------------------------------------------------------------------

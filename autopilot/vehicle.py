@@ -226,6 +226,10 @@ class Vehicle:
         now = self.last.time_s if self.last is not None else 0.0
         self._motor_test = MotorTestRun(first, count, round(pwm_us), now + duration_s)
 
+    def stop_motor_test(self) -> None:
+        """End a running motor test now: every output neutral, the firmware told to stop applying."""
+        self._motor_test = None
+
     def set_thruster_health(self, health: Sequence[float]) -> tuple[str, ...]:
         """Rebuild the allocation over the thrusters weighted by ``health`` (0 dead … 1 healthy)
         and say, when it changed, which thrusters are degraded and which axes are lost; the

@@ -40,10 +40,12 @@ from autopilot.gcs.modes import (
     mode_name,
     request_mode,
 )
+from autopilot.thruster_check import DEFAULT_PWM_US, DEFAULT_SPIN_S
 
 __all__ = [
     "DEFAULT_CAPABILITIES",
     "REPEAT_WINDOW_S",
+    "THRUSTER_CHECK_COMMAND",
     "CommandHandler",
     "InMemoryVehicle",
     "MavResult",
@@ -51,6 +53,7 @@ __all__ = [
     "MotorTestLimits",
     "RepositionTarget",
     "SpeedKind",
+    "ThrusterCheckRequest",
     "VehicleControl",
     "YawTarget",
     "autopilot_version_message",
@@ -72,6 +75,12 @@ INT32_MAX = 2**31 - 1
 MOTOR_TEST_THROTTLE_PERCENT = 0
 MOTOR_TEST_THROTTLE_PWM = 1
 MOTOR_TEST_MAX_TIMEOUT_S = 10.0
+THRUSTER_CHECK_COMMAND = mavlink.MAV_CMD_USER_1
+"""MAV_CMD_USER_1 (31010) is this autopilot's thruster check (docs/telemetry.md, autopilot.thruster_check)."""
+THRUSTER_CHECK_MIN_OFFSET_US = 100.0
+"""The check's PWM is at least this far from neutral (below, a healthy thruster barely draws)."""
+THRUSTER_CHECK_SPIN_S = (3.0, 10.0)
+"""Seconds per spin: 3 s keeps two 1 Hz current reports after the 1 s settling."""
 
 _FRAMES_RELATIVE = frozenset(
     {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
@@ -134,6 +143,16 @@ class MotorTest:
     timeout_s: float
 
 
+@dataclass(frozen=True)
+class ThrusterCheckRequest:
+    """The thruster check's command, checked (param1 PWM, param2 spin per thruster, param3 apply)."""
+
+    pwm_us: float
+    spin_s: float
+    apply: bool
+    """set MOT_n_HEALTH of the thrusters it flags (else it only reports)."""
+
+
 class VehicleControl(Protocol):
     """What the command handler asks of the vehicle. Every method answers; none raises.
 
@@ -168,6 +187,11 @@ class VehicleControl(Protocol):
     def motor_test_limits(self) -> MotorTestLimits: ...
     def motor_test(self, test: MotorTest) -> MavResult:
         """Drive the motors although disarmed (the firmware watchdog must be told it is a test)."""
+        ...
+
+    def start_thruster_check(self, request: ThrusterCheckRequest, peer: Peer) -> MavResult:
+        """Spin each thruster in turn and judge its current (autopilot.thruster_check): IN_PROGRESS,
+        and the final COMMAND_ACK goes to ``peer`` when it ends; TEMPORARILY_REJECTED if one runs."""
         ...
 
     def set_message_interval(self, msg_id: int, interval_us: int, peer: Peer | None) -> MavResult:
@@ -377,6 +401,7 @@ class CommandHandler:
             mavlink.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
             mavlink.MAV_CMD_DO_REPOSITION: self._reposition,
             mavlink.MAV_CMD_DO_MOTOR_TEST: self._motor_test,
+            THRUSTER_CHECK_COMMAND: self._thruster_check,
             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
             mavlink.MAV_CMD_REQUEST_MESSAGE: self._request_message,
@@ -646,6 +671,29 @@ class CommandHandler:
         test = MotorTest(first=first, count=count, pwm_us=pwm_us, timeout_s=timeout_s)
         return _Reply(_result(self.vehicle.motor_test(test)))
 
+    def _thruster_check(self, cmd: _Command, peer: Peer) -> _Reply:
+        """param1 PWM µs (0 or NaN: 1700), param2 seconds per spin (0 or NaN: 3.5), param3 1 =
+        set MOT_n_HEALTH of the thrusters it flags (0 or NaN: report only)."""
+        limits = self.vehicle.motor_test_limits()
+        pwm_us = 0.0 if math.isnan(cmd.p(1)) else cmd.finite(1)
+        if pwm_us == 0.0:
+            pwm_us = DEFAULT_PWM_US
+        if not limits.min_us <= pwm_us <= limits.max_us:
+            raise _Denied(f"Thruster check: param1 {pwm_us:g} us not in {limits.min_us:g}..{limits.max_us:g}")
+        if abs(pwm_us - limits.neutral_us) < THRUSTER_CHECK_MIN_OFFSET_US:
+            raise _Denied(f"Thruster check: param1 {pwm_us:g} us too near neutral")
+        spin_s = 0.0 if math.isnan(cmd.p(2)) else cmd.finite(2)
+        if spin_s == 0.0:
+            spin_s = DEFAULT_SPIN_S
+        lo, hi = THRUSTER_CHECK_SPIN_S
+        if not lo <= spin_s <= hi:
+            raise _Denied(f"Thruster check: param2 {spin_s:g} s not in {lo:g}..{hi:g}")
+        apply = cmd.integer(3, 0, 1, nan=0) == 1
+        if self.vehicle.facts().armed:
+            return _Reply(MavResult.TEMPORARILY_REJECTED, [_text("Thruster check: disarm first")])
+        request = ThrusterCheckRequest(pwm_us=pwm_us, spin_s=spin_s, apply=apply)
+        return _Reply(_result(self.vehicle.start_thruster_check(request, peer)))
+
     def _preflight_calibration(self, cmd: _Command, peer: Peer) -> _Reply:
         """ArduSub's forms that this vehicle has: param3 = 1 zeroes the depth at the surface,
         param5 = 4 is the simple accelerometer calibration (QGC's "Simple Accelerometer
@@ -816,6 +864,10 @@ class InMemoryVehicle:
 
     def motor_test(self, test: MotorTest) -> MavResult:
         return self._record("motor_test", test)
+
+    def start_thruster_check(self, request: ThrusterCheckRequest, peer: Peer) -> MavResult:
+        self._record("start_thruster_check", request)
+        return MavResult.IN_PROGRESS
 
     def set_message_interval(self, msg_id: int, interval_us: int, peer: Peer | None) -> MavResult:
         self.streams[msg_id] = interval_us
