@@ -13,16 +13,19 @@ and compares each one's current *rise over idle* with the median rise of all of 
   fail the check rather than judge on one sample;
 - a thruster's rise is the mean of its spin readings minus the mean of the idle readings of
   the pause just before it (a local baseline: lights or a slowly changing load cancel out);
-- its share is its rise over the median rise: below :data:`DEAD_BELOW` (15 %) "dead?", below
-  :data:`WEAK_BELOW` (60 %) "weak?", otherwise healthy. The median needs most thrusters
+- its share is its rise over the median rise: below :data:`DEAD_BELOW` (20 %) "dead?", below
+  :data:`WEAK_BELOW` (70 %) "weak?", otherwise healthy. The median needs most thrusters
   healthy: with 6 it stands up to 2 bad ones. A median rise under :data:`MIN_MEDIAN_RISE_A`
   (0.2 A) means the current is not measured: the check fails instead of calling every
   thruster healthy.
 
-The thresholds come from the SITL (docs/reliability.md): healthy thrusters 100 %, a dead one
-0 %, one at half thrust 50 %. With 1.28 A of rise at 1700 µs on leonard and a current sensor
-of σ = 50 mA per reading, a share's s.d. is about 5 points (two spin readings and one idle):
-15 % is 3 σ above a dead thruster, 60 % is 8 σ below a healthy one.
+The thresholds come from measurements (docs/reliability.md). The SITL's current is noiseless:
+healthy thrusters 100 %, a dead one 0 %, one at half thrust 50 % (1.28 A of rise per healthy
+thruster at 1700 µs on leonard). With σ = 50 mA of noise on every report (1000 seeded checks)
+a share's s.d. is 3.6 points healthy and 4.1 at half thrust: healthy ≥ 92.6 %, half thrust
+38.8–63.7 %, dead ≤ 12.2 %. 70 % is then 9 σ below a healthy thruster and 4.6 σ above a
+half-thrust one, 20 % 7.6 σ below a half-thrust one and 5 σ above a dead one (60 % would miss
+a half-thrust thruster once in about a hundred checks).
 
 It assumes identical thrusters spun forward (raw PWM, MOT_n_DIRECTION not applied); the check
 tells, it never changes anything itself: the result carries the ``MOT_n_HEALTH`` a caller may
@@ -44,8 +47,8 @@ DEFAULT_PWM_US = 1700.0
 DEFAULT_SPIN_S = 3.5
 PAUSE_S = 2.5
 SETTLE_S = 1.0
-DEAD_BELOW = 0.15
-WEAK_BELOW = 0.60
+DEAD_BELOW = 0.20
+WEAK_BELOW = 0.70
 MIN_MEDIAN_RISE_A = 0.2
 MIN_SPIN_READINGS = 2
 MIN_IDLE_READINGS = 1

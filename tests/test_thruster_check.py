@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
@@ -61,9 +62,10 @@ def fly_check(
     armed: bool = False,
     seed: int = 1,
     after_s: float = 2.0,
+    disarm_after_s: float | None = None,
 ) -> CheckFlight:
-    """Float leonard at the surface and send the check once calibrated; fly until ``after_s``
-    after its final ACK (or 60 s)."""
+    """Float leonard at the surface and send the check once calibrated (and a disarm command
+    ``disarm_after_s`` later); fly until ``after_s`` after its final ACK (or 60 s)."""
     up = mav.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
     down = mav.MAVLink(None, srcSystem=1, srcComponent=1)
     reader = mav.MAVLink(None)
@@ -88,18 +90,25 @@ def fly_check(
         if armed:
             vehicle.arm()
 
+    def send(flight: Lockstep, command: int, args: tuple[float, ...], now: float) -> None:
+        assert flight.ground is not None
+        frame = mav.MAVLink_command_long_message(1, 1, command, 0, *args).pack(up)
+        for m in reader.parse_buffer(frame) or []:
+            decode(flight, flight.ground.handle(m, GCS, now), now)
+
     def step(flight: Lockstep, result: StepResult, now: float) -> None:
+        nonlocal disarm_after_s
         if out.sent_s is not None:
             out.pwm_us.append(tuple(result.pwm_us))
+            if disarm_after_s is not None and now >= out.sent_s + disarm_after_s - 1e-9:
+                disarm_after_s = None
+                send(flight, mav.MAV_CMD_COMPONENT_ARM_DISARM, (0, 0, 0, 0, 0, 0, 0), now)
             return
         v = flight.vehicle
         if not v.core.estimator.calibrated or v.sensors.status is None:
             return
-        assert flight.ground is not None
-        frame = mav.MAVLink_command_long_message(1, 1, CHECK, 0, *params).pack(up)
         out.sent_s = now
-        for m in reader.parse_buffer(frame) or []:
-            decode(flight, flight.ground.handle(m, GCS, now), now)
+        send(flight, CHECK, params, now)
 
     def period(flight: Lockstep, now: float) -> bool:
         return bool(end_s) and now >= end_s[0] + after_s
@@ -164,7 +173,7 @@ def test_all_healthy_flags_none() -> None:
     f = fly_check()
     assert f.flagged() == {}
     assert _shares(f.texts) == {n: 100 for n in range(1, 7)}
-    assert any("Thruster check: all 6 within 60 % of median" in t for _, t in f.texts)
+    assert any("Thruster check: all 6 within 70 % of median" in t for _, t in f.texts)
     assert [r for _, r in f.acks] == [mav.MAV_RESULT_IN_PROGRESS, mav.MAV_RESULT_ACCEPTED]
     _assert_ends_neutral(f)
 
@@ -183,6 +192,18 @@ def test_refused_while_armed() -> None:
     assert [r for _, r in f.acks] == [mav.MAV_RESULT_TEMPORARILY_REJECTED]
     assert any(t == "Thruster check: disarm first" for _, t in f.texts)
     assert not any(t.startswith("Thruster 1:") for _, t in f.texts)
+
+
+def test_disarm_stops_the_check_neutral_and_failed() -> None:
+    """Disarm is the operator's stop: 10 s in (thruster 2 spinning) → neutral at that step, FAILED."""
+    f = fly_check(disarm_after_s=10.0)
+    assert f.sent_s is not None
+    assert [r for _, r in f.acks] == [mav.MAV_RESULT_IN_PROGRESS, mav.MAV_RESULT_FAILED]
+    assert f.acks[1][0] == pytest.approx(f.sent_s + 10.0, abs=0.06)
+    assert ("Thruster check aborted: disarm") in [t for _, t in f.texts]
+    spun = [i for i, row in enumerate(f.pwm_us) if row != (1500,) * 6]
+    assert spun and spun[-1] < round(10.0 / 0.05)  # nothing spins after the disarm
+    _assert_ends_neutral(f)
 
 
 @pytest.mark.parametrize(
@@ -233,3 +254,32 @@ def test_schedule_and_a_missing_current_fail_rather_than_pass() -> None:
         silent.tick(t)
         t += 0.05
     assert silent.result is not None and not silent.result.ok and "few current reports" in silent.result.text
+
+
+def test_thresholds_keep_their_margins_under_current_noise() -> None:
+    """σ = 50 mA on every report (the SITL's current is noiseless), the SITL's 1.28 A rises, one
+    thruster dead and one at 50 %: over 300 seeded checks no healthy thruster is flagged and the
+    dead and weak ones always are (the 20 % and 70 % thresholds). Measured shares: healthy
+    ≥ 94.3 %, half thrust 40.4–63.6 %, dead ≤ 12.2 %."""
+    rng = np.random.default_rng(7)
+    healthy_min, weak_lo, weak_hi, dead_max = math.inf, math.inf, -math.inf, -math.inf
+    for _ in range(300):
+        check = ThrusterCheck(6)
+        rises = [1.28, 1.28, 0.64, 1.28, 0.0, 1.28]
+        t, next_report = 0.0, 0.0
+        while not check.done:
+            step = check.tick(t)
+            if t + 1e-9 >= next_report:
+                next_report += 1.0
+                rise = rises[step.spin] if step.spin is not None else 0.0
+                check.feed_current(0.3 + rise + rng.normal(0.0, 0.05))
+            t = round(t + 0.05, 2)
+        r = check.result
+        assert r is not None and r.ok
+        shares = [v.share for v in r.verdicts]
+        assert {v.thruster: v.verdict for v in r.flagged} == {3: "weak", 5: "dead"}
+        healthy_min = min(healthy_min, *(shares[i] for i in (0, 1, 3, 5)))
+        weak_lo, weak_hi = min(weak_lo, shares[2]), max(weak_hi, shares[2])
+        dead_max = max(dead_max, shares[4])
+    print(f"healthy >= {healthy_min:.3f}, weak {weak_lo:.3f}..{weak_hi:.3f}, dead <= {dead_max:.3f}")
+    assert healthy_min > 0.93 and 0.39 < weak_lo and weak_hi < 0.65 and dead_max < 0.13
