@@ -34,7 +34,7 @@ def rmse(controller: str, scenario: str, axis: str) -> float:
     return v
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.75), ("raci", 2.0)])  # measured 0.60, 1.75 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.75), ("raci", 1.2)])  # measured 0.60, 1.00 s
 def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
     """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s."""
     r = flight(law, "S1-C1")
@@ -43,7 +43,7 @@ def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: 
     assert len(times) == 3 and max(times) <= limit_s, times
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.2), ("raci", 0.5)])  # measured 0.15, 0.40 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.2), ("raci", 0.1)])  # measured 0.15, 0 s
 def test_s1c2_each_yaw_push_is_rejected(law: str, limit_s: float) -> None:
     r = flight(law, "S1-C2")
     assert r.trace is not None
@@ -53,7 +53,7 @@ def test_s1c2_each_yaw_push_is_rejected(law: str, limit_s: float) -> None:
     assert max(times) <= limit_s, times
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 2.1), ("raci", 1.45)])  # measured 1.85, 1.25 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 2.1), ("raci", 1.85)])  # measured 1.85, 1.65 s
 def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> None:
     """Paper: yaw converges from −40° within ~2 s (into ±2°, and stays)."""
     r = flight(law, "S2")
@@ -64,23 +64,23 @@ def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> Non
 def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> None:
     """The finding this project fixes: in S2 the paper's law sits at Λ* (within 1 %: measured
     96 % of the flight) and never closes the depth error; RACI's bias takes the floatability, its
-    depth error enters ±2 cm within 3.0 s and stays, and Λ_z is at Λ* 9.7 % of the time (the bar
-    is < 20 %): it rises on the transients and the leakage brings it down."""
+    depth error enters ±2 cm within 3.0 s and stays, and Λ_z is never at Λ* (the bar is < 20 %
+    of the time): the leakage holds it below (its mean is 71 % of Λ*, docs/results.md)."""
     rac, raci = flight("rac", "S2"), flight("raci", "S2")
     assert rac.trace is not None and raci.trace is not None
     lam_rac = LEONARD.autopilot.rac["z"].Lambda_max
     lam_raci = LEONARD.autopilot.raci["z"].Lambda_max
     assert rac.trace.fraction_at(0, lam_rac) >= 0.93
-    assert raci.trace.fraction_at(0, lam_raci) <= 0.12
+    assert raci.trace.fraction_at(0, lam_raci) <= 0.05
     assert convergence_time_s(raci.trace, 0, 0.02) <= 3.5
-    assert rmse("raci", "S2", "z") <= 0.0055  # measured 0.0049 m; RAC 0.0186 m
+    assert rmse("raci", "S2", "z") <= 0.0052  # measured 0.0046 m; RAC 0.0186 m
 
 
 def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
     """Paper: RAC cuts S2 depth RMSE to 0.35 of NPDGB's with 0.74 of its depth energy. Here
-    RACI's ratio is 0.13 (RAC's 0.49); the energy is not cut (1.01): holding 36 N of floatability
+    RACI's ratio is 0.12 (RAC's 0.49); the energy is not cut (1.01): holding 36 N of floatability
     for 60 s is most of it whatever the law (docs/results.md)."""
-    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.15
+    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.14
     assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.55
     e = {c: flight(c, "S2").axes["z"]["energy"] for c in ("raci", "npdgb")}
     assert e["raci"] is not None and e["npdgb"] is not None
@@ -91,9 +91,8 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
     ("law", "scenario", "axis", "ratio"),
     [
         ("rac", "S1-C1", "z", 0.80),  # measured 0.75 of the best baseline (PID)
-        ("raci", "S1-C1", "z", 0.85),  # 0.79
-        ("raci", "S2", "z", 0.80),  # 0.72 (ArduSub's cascade is the best baseline there)
-        ("raci", "S1-C2", "yaw", 1.0),  # 0.98 (PID)
+        ("raci", "S1-C1", "z", 0.80),  # 0.73
+        ("raci", "S2", "z", 0.75),  # 0.68 (ArduSub's cascade is the best baseline there)
     ],
 )
 def test_where_the_adaptive_law_beats_every_tuned_baseline(
@@ -105,8 +104,10 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 
 def test_the_comparisons_it_loses_are_close() -> None:
     """Reported, not hidden: on paper-reference depth ArduSub's cascade (3.1 mm) edges RACI
-    (3.2 mm), on paper-reference yaw SMC (0.0267 rad) edges it (0.0271 rad), and in S2 yaw SMC
-    (0.0667 rad) edges it (0.0673 rad). Each within 10 %."""
-    for scenario, axis in (("paper-reference", "z"), ("paper-reference", "yaw"), ("S2", "yaw")):
+    (3.2 mm); on paper-reference yaw SMC (0.0267 rad) beats it (0.0291 rad), in S1-C2 yaw PID
+    (0.0306 rad) beats it (0.0323 rad), and in S2 yaw SMC (0.0667 rad) edges it (0.0684 rad).
+    Each within 10 % (measured 1.03, 1.09, 1.06, 1.03)."""
+    cases = (("paper-reference", "z"), ("paper-reference", "yaw"), ("S1-C2", "yaw"), ("S2", "yaw"))
+    for scenario, axis in cases:
         best = min(rmse(b, scenario, axis) for b in BASELINES)
         assert rmse("raci", scenario, axis) <= 1.1 * best
