@@ -16,7 +16,7 @@ import math
 import signal
 import sys
 from collections.abc import Sequence
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 from autopilot.argtypes import number, seed
 from autopilot.config import ConfigError, load_vehicle
@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fault",
         action="append",
-        default=[],
+        default=None,
         metavar="WHAT:KIND[=V]@T[+D]",
         help="inject a sensor or thruster fault at T s after arming, for D s (default: to the end); "
         "repeatable. WHAT is pressure, gyro, accel, mag (KIND freeze, nan, bias=V, drift=V per s, "
@@ -290,19 +290,7 @@ async def _run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # a fault on a thruster the plant does not have
         return _fail(f"--fault: {exc}")
 
-    from sitl.linkfaults import LinkFaults
-
-    link_faults = LinkFaults.from_options(
-        seed=args.seed,
-        corrupt_down=args.corrupt_down,
-        corrupt_up=args.corrupt_up,
-        latency_ms=args.latency_ms,
-        jitter_ms=args.jitter_ms,
-        drop_samples=args.drop_samples,
-        cut=args.link_cut,
-        events=link_events,
-        system_id=system_id,
-    )
+    link_faults = link_faults_from_args(args, link_events, system_id)
     if args.hil is not None or args.firmware_exec is not None:
         if link_faults is not None:
             return _fail("link faults: not with --hil (the real firmware owns the tether)")
@@ -363,6 +351,24 @@ async def _run(args: argparse.Namespace) -> int:
     )
     return 0
 
+
+
+def link_faults_from_args(args: argparse.Namespace, events: Sequence[Any] = (), system_id: int = 1) -> Any:
+    """The tether's faults from the link-fault options (and a scenario's link events), seeded by
+    ``--seed``; None for a clean tether."""
+    from sitl.linkfaults import LinkFaults
+
+    return LinkFaults.from_options(
+        seed=args.seed,
+        corrupt_down=args.corrupt_down,
+        corrupt_up=args.corrupt_up,
+        latency_ms=args.latency_ms,
+        jitter_ms=args.jitter_ms,
+        drop_samples=args.drop_samples,
+        cut=args.link_cut,
+        events=tuple(events),
+        system_id=system_id,
+    )
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)

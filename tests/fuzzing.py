@@ -29,7 +29,7 @@ import copy
 import math
 import os
 import random
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Any
@@ -723,6 +723,34 @@ def _tether_variant(
     return kind, data, kind == "doubled"  # a doubled frame still starts with the intact one
 
 
+def _tether_stream(
+    rng: random.Random,
+    captured: Sequence[bytes],
+    enc: Encoders,
+    src: tuple[int, int],
+    frames: int,
+    stats: FuzzStats,
+) -> Iterator[tuple[int, str, bytes, bool]]:
+    """(index, label, bytes, intact) for ``frames`` tether frames: the captured ones in turn,
+    each as a :func:`_tether_variant`, and now and then an intact one again, out of order."""
+    pos = 0
+    window: list[bytes] = []
+    for index in range(frames):
+        if window and rng.random() < 0.1:
+            label, data, intact = "out-of-order", window.pop(rng.randrange(len(window))), True
+        else:
+            frame = captured[pos]
+            pos = (pos + 1) % len(captured)
+            label, data, intact = _tether_variant(rng, frame, enc, src, src)
+            if intact and rng.random() < 0.1:
+                window.append(data)
+                if len(window) > 16:
+                    window.pop(0)
+        stats.frames += 1
+        stats.count(label)
+        yield index, label, data, intact
+
+
 def fuzz_topside(frames: int, seed: int, *, progress: Callable[[int], None] | None = None) -> FuzzStats:
     """``frames`` mutated firmware frames into TopsideLink and an armed vehicle in DEPTH_HOLD."""
     rng = random.Random(seed)
@@ -738,22 +766,8 @@ def fuzz_topside(frames: int, seed: int, *, progress: Callable[[int], None] | No
     stats = FuzzStats()
     up = corpus.firmware_to_topside
     shadow = MavlinkFramer(LinkHealth())  # the same framing, to know which frames a chunk completes
-    pos = 0
-    window: list[bytes] = []
     lo, hi = cfg.thrusters.pwm.min_us, cfg.thrusters.pwm.max_us
-    for index in range(frames):
-        if window and rng.random() < 0.1:
-            label, data, intact = "out-of-order", window.pop(rng.randrange(len(window))), True
-        else:
-            frame = up[pos]
-            pos = (pos + 1) % len(up)
-            label, data, intact = _tether_variant(rng, frame, enc, src, src)
-            if intact and rng.random() < 0.1:
-                window.append(data)
-                if len(window) > 16:
-                    window.pop(0)
-        stats.frames += 1
-        stats.count(label)
+    for index, label, data, _intact in _tether_stream(rng, up, enc, src, frames, stats):
         now = index * 0.02
         sensors = (
             vehicle.sensors.pressure,
@@ -829,22 +843,8 @@ def fuzz_firmware(frames: int, seed: int, *, progress: Callable[[int], None] | N
     down = corpus.topside_to_firmware
     shadow = MavlinkFramer(LinkHealth())
     stats = FuzzStats()
-    window: list[bytes] = []
-    pos = 0
     now = 0.0
-    for index in range(frames):
-        if window and rng.random() < 0.1:
-            label, data, intact = "out-of-order", window.pop(rng.randrange(len(window))), True
-        else:
-            frame = down[pos]
-            pos = (pos + 1) % len(down)
-            label, data, intact = _tether_variant(rng, frame, enc, src, src)
-            if intact and rng.random() < 0.1:
-                window.append(data)
-                if len(window) > 16:
-                    window.pop(0)
-        stats.frames += 1
-        stats.count(label)
+    for index, label, data, _intact in _tether_stream(rng, down, enc, src, frames, stats):
         now += 0.01
         before = (emu._cmd, emu._cmd_s, emu._hb_armed, emu._hb_s)
         decoded_before = emu.link.health.frames

@@ -243,22 +243,13 @@ def test_dropped_samples_are_coasted_and_reported(clean: Flight) -> None:
 
 
 def test_sitl_options_and_scenario_events_build_the_wire() -> None:
-    from sitl.cli import build_parser
+    from sitl.cli import build_parser, link_faults_from_args
 
     args = build_parser().parse_args(
         ["--link", "pty:./x", "--corrupt-down", "0.01", "--corrupt-up", "0.02", "--latency-ms", "20",
          "--jitter-ms", "5", "--drop-samples", "0.1", "--link-cut", "30:2.5"]
     )  # fmt: skip
-    faults = LinkFaults.from_options(
-        seed=args.seed,
-        corrupt_down=args.corrupt_down,
-        corrupt_up=args.corrupt_up,
-        latency_ms=args.latency_ms,
-        jitter_ms=args.jitter_ms,
-        drop_samples=args.drop_samples,
-        cut=args.link_cut,
-        events=(LinkCorruption(5.0, 1.0, down_rate=0.5),),
-    )
+    faults = link_faults_from_args(args, (LinkCorruption(5.0, 1.0, down_rate=0.5),))
     assert faults is not None
     assert faults.condition(0.0) == LinkCondition(0.01, 0.02, 0.02, 0.005, 0.1)
     faults.start(100.0)  # the event clock: arming
