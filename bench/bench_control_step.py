@@ -1,99 +1,224 @@
-"""Benchmark: the control step's compute time, median and p99.
+"""Benchmark: the control step's compute time, median and p99, beside the code before the change.
 
-One step = estimation + 6-axis RAC + τ = Jᵀτ(η) + allocation + inverse thrust curve / PWM clamp
-+ encoding SERVO_OUTPUT_RAW, on real sample streams decoded from MAVLink frames produced by the
-SITL. Target: p99 ≤ 200 µs. Also prints the peak memory (max RSS) of this process.
+One step = what ``Vehicle.on_firmware_message`` does with the IMU sample that closes a sample
+(sensor checks, estimation, the DEPTH_HOLD reference, 6-axis RAC, τ = Jᵀ(η)τ(η), allocation,
+inverse thrust curve and PWM clamp) + encoding its SERVO_OUTPUT_RAW (``TopsideLink
+.encode_command``), armed in DEPTH_HOLD with every axis that mode holds held (z, roll, pitch,
+yaw; x and y are the pilot's, at neutral). The samples are MAVLink frames the SITL produced
+while the same vehicle flew it in closed loop (seeded), decoded before timing: decoding is the
+link's job, timed by bench_link.py. Timed per step by this thread's CPU time
+(``time.thread_time_ns``) and by the wall clock. Target: thread-CPU p99 ≤ 50 µs (issue 9).
 
-    python bench/bench_control_step.py [--steps 3000] [--repeats 5]
+The old code is measured in the same run: ``--baseline REV`` (a git revision, default the one
+before the control-step work) is extracted with ``git archive`` into a temporary directory and
+this same script runs against it in a child process (``PYTHONPATH``), alternating old and new
+child runs, on the same frames. ``--baseline none`` measures the current code only. Also prints
+the load average and the peak memory (max RSS) of the children.
+
+    python bench/bench_control_step.py [--steps 3000] [--repeats 5] [--baseline REV|none]
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import json
+import os
+import pickle
 import resource
 import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
-import numpy as np
-
-from autopilot.config import load_vehicle
-from autopilot.vehicle import Vehicle, waypoints_to_items
-from firmware_bridge.link import FirmwareLink, TopsideLink
-from firmware_bridge.messages import ImuSample, PressureSample, ThrusterCommand
-from sitl.simulator import Simulator
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_BASELINE = "8ea5e36"
+"""The last revision before the control step was made cheaper (issue 9 part 3)."""
+CALIBRATION_STEPS = 20
+"""Samples fed disarmed first: the surface pressure is averaged over the first 10."""
 
 
 def sample_frames(steps: int, seed: int = 1) -> list[bytes]:
-    """MAVLink bytes of `steps` samples from the SITL plant hovering under neutral thrust."""
+    """MAVLink bytes of ``steps`` samples from the SITL plant flown by the vehicle in DEPTH_HOLD."""
+    import numpy as np
+
+    from autopilot.config import load_vehicle
+    from autopilot.gcs.modes import Mode
+    from autopilot.vehicle import Vehicle
+    from firmware_bridge.link import FirmwareLink, TopsideLink
+    from firmware_bridge.messages import ImuSample, PressureSample
+    from sitl.simulator import Simulator
+
     cfg = load_vehicle("leonard")
     sim = Simulator(cfg.plant, seed=seed, eta0=[0, 0, 0.0, 0, 0, -0.35])
     fw = FirmwareLink()
-    neutral = np.full(sim.thruster_count, 1500.0)
+    topside = TopsideLink()
+    vehicle = Vehicle(cfg, mode=Mode.DEPTH_HOLD)
+    pwm = np.full(sim.thruster_count, 1500.0)
     out = []
     dt = 1.0 / cfg.plant.sensors.rate_hz
-    for _ in range(steps):
+    for k in range(steps):
+        if k == CALIBRATION_STEPS:
+            vehicle.arm()
         r = sim.read_sensors()
         t_ms = round(r.time_s * 1000)
         imu = ImuSample(t_ms, r.accel_m_s2, r.gyro_rad_s, r.mag_gauss)
         p = PressureSample(t_ms, r.pressure_pa, r.temperature_c)
-        out.append(fw.encode_sample(imu, p, None))
-        sim.advance(neutral, dt)
+        frame = fw.encode_sample(imu, p, None)
+        out.append(frame)
+        for m in topside.receive(frame, 0.0):
+            res = vehicle.on_firmware_message(m)
+            if res is not None:
+                pwm = np.asarray(res.pwm_us, dtype=float)
+        sim.advance(pwm, dt)
     return out
 
 
-def run(steps: int, repeats: int) -> None:
+def measure(frames: list[bytes]) -> dict[str, object]:
+    """Time the armed steps over ``frames`` with whatever ``autopilot`` is importable."""
+    import autopilot
+    from autopilot.config import load_vehicle
+    from autopilot.gcs.modes import HELD_AXES, Mode
+    from autopilot.vehicle import Vehicle
+    from firmware_bridge.link import TopsideLink
+    from firmware_bridge.messages import ThrusterCommand
+
     cfg = load_vehicle("leonard")
-    frames = sample_frames(steps)
-    all_us: list[float] = []
-    all_cpu: list[float] = []
-    for rep in range(repeats):
-        vehicle = Vehicle(cfg, mission=waypoints_to_items([(0.3, 0.0, 1000.0)]))
-        vehicle.arm()
-        vehicle.start_mission()
-        link = TopsideLink()
-        # decoding is the link's job, timed separately by bench_link.py; time the step itself
-        decoded = [link.receive(f, 0.0) for f in frames]
-        times = []
-        cpu = []
-        gc.collect()
-        for msgs in decoded:
-            t0 = time.perf_counter_ns()
-            c0 = time.thread_time_ns()
-            for m in msgs:
-                r = vehicle.on_firmware_message(m)
-                if r is not None:
-                    link.encode_command(ThrusterCommand(round(r.time_s * 1000), r.pwm_us))
-            cpu.append((time.thread_time_ns() - c0) / 1000.0)
-            times.append((time.perf_counter_ns() - t0) / 1000.0)
-        times = times[20:]  # calibration samples (neutral) excluded
-        cpu = cpu[20:]
-        all_us += times
-        all_cpu += cpu
-        q = statistics.quantiles(times, n=100)
-        qc = statistics.quantiles(cpu, n=100)
+    vehicle = Vehicle(cfg, mode=Mode.DEPTH_HOLD)
+    link = TopsideLink()
+    decoded = [link.receive(f, 0.0) for f in frames]
+    for msgs in decoded[:CALIBRATION_STEPS]:
+        for m in msgs:
+            vehicle.on_firmware_message(m)
+    vehicle.arm()
+    wall: list[float] = []
+    cpu: list[float] = []
+    pwm: list[tuple[int, ...]] = []
+    saturated = 0
+    thread_ns, perf_ns = time.thread_time_ns, time.perf_counter_ns
+    on_message, encode = vehicle.on_firmware_message, link.encode_command
+    gc.collect()
+    for msgs in decoded[CALIBRATION_STEPS:]:
+        t0 = perf_ns()
+        c0 = thread_ns()
+        for m in msgs:
+            r = on_message(m)
+            if r is not None:
+                encode(ThrusterCommand(round(r.time_s * 1000), r.pwm_us))
+        c1 = thread_ns()
+        t1 = perf_ns()
+        cpu.append((c1 - c0) / 1000.0)
+        wall.append((t1 - t0) / 1000.0)
+        last = vehicle.last
+        assert last is not None and last.controlling, "the step did not fly the controller"
+        pwm.append(last.pwm_us)
+        saturated += bool(last.saturated.any())
+    held = tuple(vehicle.core.held_axes)
+    assert held == HELD_AXES[Mode.DEPTH_HOLD], f"held axes {held}"
+    return {
+        "cpu_us": cpu,
+        "wall_us": wall,
+        "pwm_hash": hash(tuple(pwm)),
+        "saturated_steps": saturated,
+        "held": held,
+        "controller": vehicle.core.controller_name,
+        "autopilot": str(Path(autopilot.__file__).resolve().parent.parent),
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def extract(rev: str, into: Path) -> Path:
+    """The tree of git revision ``rev`` under ``into`` (git archive: the checkout is not touched)."""
+    tar = into / "tree.tar"
+    with tar.open("wb") as fh:
+        subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", rev], stdout=fh, check=True)
+    root = into / "tree"
+    with tarfile.open(tar) as tf:
+        tf.extractall(root, filter="data")
+    return root
+
+
+def child(tree: Path, frames_file: Path) -> dict[str, object]:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    out = subprocess.run(
+        [sys.executable, __file__, "--child", str(frames_file)],
+        env=env,
+        cwd=str(tree),
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return json.loads(out.stdout)
+
+
+def stats(xs: list[float]) -> tuple[float, float, float]:
+    q = statistics.quantiles(xs, n=100)
+    return statistics.median(xs), q[98], max(xs)
+
+
+def run(steps: int, repeats: int, baseline: str) -> None:
+    load0 = os.getloadavg()
+    cores = os.cpu_count()
+    print(f"load average (1, 5, 15 min) at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, {cores} cores")
+    frames = sample_frames(steps + CALIBRATION_STEPS)
+    with tempfile.TemporaryDirectory(prefix="bench_control_step_") as tmp:
+        tmpdir = Path(tmp)
+        frames_file = tmpdir / "frames.pickle"
+        frames_file.write_bytes(pickle.dumps(frames))
+        trees: dict[str, Path] = {"new": REPO}
+        if baseline != "none":
+            try:
+                trees = {"old": extract(baseline, tmpdir), "new": REPO}
+            except (OSError, subprocess.CalledProcessError) as exc:
+                print(f"baseline {baseline}: not available ({exc}); measuring the current code only")
+        results: dict[str, list[dict[str, object]]] = {k: [] for k in trees}
+        for rep in range(repeats):
+            for name, tree in trees.items():  # alternating: both see the same load
+                r = child(tree, frames_file)
+                results[name].append(r)
+                c, w = stats(r["cpu_us"]), stats(r["wall_us"])  # type: ignore[arg-type]
+                print(
+                    f"run {rep + 1} {name:3s}: thread CPU median {c[0]:6.1f} µs p99 {c[1]:6.1f} µs"
+                    f" max {c[2]:7.1f} µs | wall median {w[0]:6.1f} µs p99 {w[1]:6.1f} µs"
+                    f" max {w[2]:7.1f} µs"
+                )
+    load1 = os.getloadavg()
+    first = results["new"][0]
+    print(
+        f"\nscenario: leonard, armed in DEPTH_HOLD, held axes {first['held']}, controller"
+        f" {first['controller']}, {steps} steps x {repeats} runs per code"
+        f" ({first['saturated_steps']} steps with an axis saturated)"
+    )
+    if "old" in results:
+        same = all(r["pwm_hash"] == first["pwm_hash"] for rs in results.values() for r in rs)
+        where = results["old"][0]["autopilot"]
+        print(f"old code: {baseline} (from {where}); PWM identical to the new code's: {same}")
+    print(f"code | {'CPU median':>10s} | {'CPU p99':>8s} | {'wall median':>11s} | {'wall p99':>8s} | max RSS")
+    for name, rs in results.items():
+        cpu = [x for r in rs for x in r["cpu_us"]]  # type: ignore[attr-defined]
+        wall = [x for r in rs for x in r["wall_us"]]  # type: ignore[attr-defined]
+        c, w = stats(cpu), stats(wall)
+        rss = max(float(r["max_rss_mb"]) for r in rs)  # type: ignore[arg-type]
         print(
-            f"run {rep + 1}: wall median {statistics.median(times):7.1f} µs  p99 {q[98]:7.1f} µs"
-            f"  max {max(times):7.1f} µs | thread CPU median {statistics.median(cpu):7.1f} µs"
-            f"  p99 {qc[98]:7.1f} µs"
+            f"{name:4s} | {c[0]:7.1f} µs | {c[1]:5.1f} µs | {w[0]:8.1f} µs | {w[1]:5.1f} µs | {rss:.1f} MB"
+            f"   (all {len(cpu)} steps)"
         )
-    q = statistics.quantiles(all_us, n=100)
-    print(
-        f"all {len(all_us)} steps: median {statistics.median(all_us):.1f} µs, p99 {q[98]:.1f} µs"
-        " (target p99 ≤ 200 µs)"
-    )
-    qc = statistics.quantiles(all_cpu, n=100)
-    print(
-        f"thread CPU time (what the step itself costs): median {statistics.median(all_cpu):.1f} µs,"
-        f" p99 {qc[98]:.1f} µs"
-    )
-    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory (max RSS) of this process: {rss_mb:.1f} MB")
+    print("target: thread-CPU p99 ≤ 50 µs")
+    print(f"load average (1, 5, 15 min) at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--baseline", default=DEFAULT_BASELINE, help="git revision of the old code, or none")
+    ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     a = ap.parse_args()
-    run(a.steps, a.repeats)
+    if a.child is not None:
+        sys.path.remove(str(Path(__file__).resolve().parent))  # import only the tree under test
+        json.dump(measure(pickle.loads(a.child.read_bytes())), sys.stdout)
+    else:
+        run(a.steps, a.repeats, a.baseline)
