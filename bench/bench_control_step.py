@@ -161,8 +161,8 @@ def stats(xs: list[float]) -> tuple[float, float, float]:
 
 def run(steps: int, repeats: int, baseline: str) -> None:
     load0 = os.getloadavg()
-    cores = os.cpu_count()
-    print(f"load average (1, 5, 15 min) at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, {cores} cores")
+    la = f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}"
+    print(f"load average (1, 5, 15 min) at start: {la} on {os.cpu_count()} cores")
     frames = sample_frames(steps + CALIBRATION_STEPS)
     with tempfile.TemporaryDirectory(prefix="bench_control_step_") as tmp:
         tmpdir = Path(tmp)
