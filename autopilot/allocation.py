@@ -183,12 +183,17 @@ class Allocator:
         t = np.asarray(tau, dtype=float)
         if t.shape != (6,):
             raise ValueError(f"tau must have shape (6,), got {t.shape}")
-        tl = t.tolist()
-        if not all(math.isfinite(x) for x in tl):
+        return self.allocate_list(t.tolist())
+
+    def allocate_list(self, tl: list[float]) -> AllocationResult:
+        """:meth:`allocate` of τ given as a list of six Python floats (the control step's path)."""
+        if not math.isfinite(sum(tl)) and not all(math.isfinite(x) for x in tl):
+            # (a finite sum is proof enough; an overflowing one is checked element by element)
             # Never let NaN reach a thruster: neutral, and every axis undelivered.
             return AllocationResult(np.zeros(self.n), np.zeros(6), 0.0, np.ones(6, dtype=bool))
         high = list(tl)
-        for i in self._low:
+        low_axes = self._low
+        for i in low_axes:
             high[i] = 0.0
         f = self._pinv(high)
         lo_lim, hi_lim, block_of = self._lo, self._hi, self._block_of_thruster
@@ -233,7 +238,7 @@ class Allocator:
             f_arr = np.array([min(hi, max(lo, fi)) for fi, lo, hi in zip(f, lo_lim, hi_lim, strict=True)])
             achieved = self.T @ f_arr
             tol = 1e-9 * max(1.0, max(abs(x) for x in tl))
-            return AllocationResult(f_arr, achieved, s, np.abs(t - achieved) > tol)
+            return AllocationResult(f_arr, achieved, s, np.abs(np.array(tl) - achieved) > tol)
         f_arr = np.array(f)
         saturated = np.zeros(6, dtype=bool)
         for i in self._lost:

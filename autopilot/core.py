@@ -71,6 +71,8 @@ class ControlCore:
         self.direction = np.ones(n)
         self._last_time_ms: int | None = None
         self._saturated = np.zeros(6, dtype=bool)
+        self._saturated_flags = [False] * 6
+        """``_saturated`` as a list of bools, for the controllers' plain-float path."""
         self._zeros6 = np.zeros(6)
 
     # -- configuration that modes and parameters change -----------------------------------
@@ -182,36 +184,64 @@ class ControlCore:
         ``tau_pilot_body`` is a body-frame wrench added for the axes the pilot flies directly
         (MANUAL, and the horizontal axes in STABILIZE/DEPTH_HOLD).
         """
+        # Plain floats from here to the PWM (numpy's per-call cost exceeds the arithmetic on
+        # six elements); every operation is the one the array code did, in the same order.
         time_s = est.time_s
-        if ref is not None and any(self._held):
-            eta = est.eta
-            e = ref.eta_d - eta
-            for i in ATTITUDE_AXES:
-                e[i] = wrap_pi(float(e[i]))
-            e_dot = ref.eta_d_dot - est.eta_dot
-            tau_eta = self.controller.update(e, e_dot, eta, dt_s, self._saturated)
-            tau_body = np.array(J_transpose_apply(eta, tau_eta))  # τ = Jᵀ(η) τ(η), paper eq. (15)
+        controlling = any(self._held)
+        if ref is not None and controlling:
+            eta = est.eta.tolist()
+            eta_d = ref.eta_d.tolist()
+            eta_dot = est.eta_dot.tolist()
+            e_l = [a - b for a, b in zip(eta_d, eta, strict=True)]
+            e_l[3] = wrap_pi(e_l[3])
+            e_l[4] = wrap_pi(e_l[4])
+            e_l[5] = wrap_pi(e_l[5])
+            e = np.array(e_l)
+            update_lists = getattr(self.controller, "update_lists", None)
+            if update_lists is not None:
+                ed_l = [a - b for a, b in zip(ref.eta_d_dot.tolist(), eta_dot, strict=True)]
+                tau_l = update_lists(e_l, ed_l, eta, dt_s, self._saturated_flags)
+                tau_eta = np.array(tau_l)
+            else:
+                e_dot = ref.eta_d_dot - est.eta_dot
+                tau_eta = self.controller.update(e, e_dot, est.eta, dt_s, self._saturated)
+                tau_l = tau_eta.tolist()
+            tau_body = J_transpose_apply(eta, tau_l)  # τ = Jᵀ(η) τ(η), paper eq. (15)
         else:
             e = self._zeros6
             tau_eta = self._zeros6
-            tau_body = np.zeros(6)
+            tau_body = [0.0] * 6
         if tau_pilot_body is not None:
-            tau_body = tau_body + tau_pilot_body
-        alloc = self.allocator.allocate(tau_body)  # a non-finite τ comes back as zero thrust
+            tau_body = [a + b for a, b in zip(tau_body, tau_pilot_body.tolist(), strict=True)]
+        alloc = self.allocator.allocate_list(tau_body)  # a non-finite τ comes back as zero thrust
         self._saturated = alloc.saturated
+        self._saturated_flags = alloc.saturated.tolist()
         pwm = self.thrust_to_pwm(alloc.f_n)
-        return StepResult(
-            time_s, dt_s, pwm, est, ref, e, tau_eta, alloc.tau_achieved, alloc.saturated, any(self._held)
-        )
+        sat = alloc.saturated
+        return StepResult(time_s, dt_s, pwm, est, ref, e, tau_eta, alloc.tau_achieved, sat, controlling)
 
     def thrust_to_pwm(self, f_n: np.ndarray) -> tuple[int, ...]:
-        """Inverse thrust curve, thruster direction, clamp to the configured PWM range; never NaN."""
+        """Inverse thrust curve, thruster direction, clamp to the configured PWM range; never NaN.
+
+        ``ThrustCurve.pwm_one`` written out in the loop (the same operations in the same order).
+        """
         lo, hi = self.pwm_min_us, self.pwm_max_us
-        pwm_one = self.curve.pwm_one
+        c = self.curve
+        f_max, f_min, inv_exp = c.f_max_n, c.f_min_n, c._inv_exponent
+        fwd0, span_fwd, max_us = c.neutral_us + c.deadband_us, c._span_fwd_us, c.max_us
+        rev0, span_rev, min_us = c.neutral_us - c.deadband_us, c._span_rev_us, c.min_us
+        neutral_us = c.neutral_us
+        isfinite = math.isfinite
         out = []
         for f, d, neutral in zip(f_n.tolist(), self.direction.tolist(), self.neutral_pwm, strict=True):
-            v = pwm_one(f * d)
-            out.append(round(min(max(v, lo), hi)) if math.isfinite(v) else neutral)
+            t = f * d
+            if t > 0.0:
+                v = min(fwd0 + min(t / f_max, 1.0) ** inv_exp * span_fwd, max_us)
+            elif t < 0.0:
+                v = max(rev0 - min(t / f_min, 1.0) ** inv_exp * span_rev, min_us)
+            else:
+                v = neutral_us  # exactly zero, or NaN
+            out.append(round(min(max(v, lo), hi)) if isfinite(v) else neutral)
         return tuple(out)
 
     def _neutral_result(self, est: StateEstimate, dt_s: float, ref: Reference | None) -> StepResult:
@@ -221,4 +251,5 @@ class ControlCore:
     def neutral(self, est: StateEstimate, dt_s: float) -> StepResult:
         """Disarmed, calibrating or faulted: every output neutral."""
         self._saturated = np.zeros(6, dtype=bool)
+        self._saturated_flags = [False] * 6
         return self._neutral_result(est, dt_s, None)

@@ -106,9 +106,13 @@ class RacController(PerAxisController[RacAxisParams]):
         saturated: np.ndarray | None = None,
     ) -> np.ndarray:
         """τ(η) by eq. (13) with Λ_k, then Λ_{k+1} by eq. (14) (explicit Euler)."""
-        ev = as_floats(e)
-        edv = as_floats(e_dot)
-        sat = as_flags(saturated)
+        return np.array(self.update_lists(as_floats(e), as_floats(e_dot), eta, dt_s, as_flags(saturated)))
+
+    def update_lists(
+        self, ev: list[float], edv: list[float], eta: Sequence[float], dt_s: float, sat: list[bool]
+    ) -> list[float]:
+        """:meth:`update` on plain lists of six floats (and six flags), returning τ(η) as a list:
+        the control step's path, without the conversions."""
         dt = float(dt_s)
         dt_ok = _isfinite(dt)
         # dt ≤ 0 (a repeated or reordered sample): command from the current state, no integration.
@@ -155,7 +159,7 @@ class RacController(PerAxisController[RacAxisParams]):
             if L_next > Lam_max:
                 L_next = Lam_max  # Λ ≤ Λ* (Remark 2)
             Lambda[i] = L_next
-        return np.array(tau)
+        return tau
 
     def telemetry(self) -> dict[str, np.ndarray]:
         return {

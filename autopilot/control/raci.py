@@ -45,7 +45,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from autopilot.config import RaciAxisParams
-from autopilot.control.base import N_AXES, as_floats, check_params
+from autopilot.control.base import N_AXES, check_params
 from autopilot.control.rac import RacController
 
 
@@ -72,21 +72,14 @@ class RaciController(RacController):
         super().reset()
         self.bias = [0.0] * N_AXES
 
-    def update(
-        self,
-        e: np.ndarray,
-        e_dot: np.ndarray,
-        eta: np.ndarray,
-        dt_s: float,
-        saturated: np.ndarray | None = None,
-    ) -> np.ndarray:
+    def update_lists(
+        self, ev: list[float], edv: list[float], eta: Sequence[float], dt_s: float, sat: list[bool]
+    ) -> list[float]:
         """RAC's τ and Λ update, then the bias and the leakage (explicit Euler, gains before)."""
-        tau = super().update(e, e_dot, eta, dt_s, saturated)  # validates e, ė, the flags and dt
-        ev, edv = as_floats(e), as_floats(e_dot)
+        out = super().update_lists(ev, edv, eta, dt_s, sat)
         dt = float(dt_s)
         dt_ok = math.isfinite(dt)
         integrate = dt_ok and dt > 0.0
-        out = tau.tolist()
         bias, Lambda = self.bias, self.Lambda
         for i in range(N_AXES):
             if not self._active[i]:
@@ -105,7 +98,7 @@ class RaciController(RacController):
             if p.leak > 0.0 and Lambda[i] > p.lambda_min:
                 # leakage towards λ (σ-modification), never through the floor
                 Lambda[i] = max(p.lambda_min, Lambda[i] - p.leak * (Lambda[i] - p.lambda_min) * dt)
-        return np.array(out)
+        return out
 
     def telemetry(self) -> dict[str, np.ndarray]:
         out = super().telemetry()
