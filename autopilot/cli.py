@@ -630,6 +630,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = load_vehicle(args.config)
     mission = _load_mission(args.mission)
     link_url = args.link or config.autopilot.firmware_link
+    if args.link:
+        from autopilot.config import link_rate_error
+
+        err = link_rate_error(config, args.link)
+        if err is not None:
+            return _fail(f"--link: {err[1]} ({config.path}: {err[0]})")
     state_dir = run_state_dir(config, args.state_dir, os.environ)
     log_dir = run_log_dir(args.log_dir, os.environ)
     if log_dir is not None and not args.no_tlog:

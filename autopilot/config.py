@@ -318,6 +318,10 @@ class AutopilotConfig:
     firmware_link: str
     firmware_watchdog_s: float
     gcs_links: tuple[str, ...]
+    firmware_copies: int = 2
+    """each firmware-link frame (sample frames, commands, topside heartbeats) goes this many times
+    (``autopilot.firmware.copies``, docs/firmware-link.md): 2 for a noisy tether, 1 for twice the
+    sample rate."""
     system_id: int = 1
     state_dir: str = "~/.local/state/autopilot"
     position_source: bool = False
@@ -766,6 +770,7 @@ def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
         ),
         firmware_link=fw.string("link", "serial:/dev/ttyACM0:115200"),
         firmware_watchdog_s=fw.number("watchdog_s", 0.5, lo=0.05, hi=10),
+        firmware_copies=fw.integer("copies", 2, lo=1, hi=2),
         gcs_links=tuple(links),
         system_id=g.integer("system_id", 1, lo=1, hi=254),
         state_dir=r.string("state_dir", "~/.local/state/autopilot"),
@@ -820,4 +825,40 @@ def load_vehicle(path: str | Path, plant_path: str | Path | None = None) -> Vehi
         autopilot=_autopilot(top.sub("autopilot"), thrusters),
     )
     top.check_unknown()
+    check_link_rate(config)
     return config
+
+
+def link_rate_error(config: VehicleConfig, link: str | None = None) -> tuple[str, str] | None:
+    """(key, why) when a sample rate of ``config`` does not fit the firmware link's baud with
+    its copies (``link``: a ``--link`` that overrides ``autopilot.firmware.link``); None when it
+    fits or the link has no baud (a socket)."""
+    from firmware_bridge.budget import rate_error
+    from firmware_bridge.connection import parse_connection
+
+    ap = config.autopilot
+    try:
+        spec = parse_connection(link or ap.firmware_link)
+    except ValueError:
+        return None  # the link string's own check names it
+    if spec.kind != "serial" or not spec.baud:
+        return None
+    sensors = config.plant.sensors
+    position_hz = sensors.position.rate_hz if sensors.position.enabled else 0.0
+    rates = (("autopilot.sample_rate_hz", ap.sample_rate_hz), ("plant.sensors.rate_hz", sensors.rate_hz))
+    for key, rate in rates:
+        why = rate_error(
+            rate, spec.baud, position_hz=position_hz, sample_copies=ap.firmware_copies,
+            command_copies=ap.firmware_copies,
+        )  # fmt: skip
+        if why is not None:
+            return key, f"{why}, autopilot.firmware.copies {ap.firmware_copies}"
+    return None
+
+
+def check_link_rate(config: VehicleConfig, link: str | None = None) -> None:
+    """Refuse a sample rate above the firmware link's capacity (:func:`link_rate_error`)."""
+    err = link_rate_error(config, link)
+    if err is not None:
+        key, why = err
+        raise ConfigError(config.path, key, f"a sample rate the firmware link carries ({why})")

@@ -207,8 +207,9 @@ def fly_lockstep(
         watchdog_s=watchdog_s,
         system_id=ap.system_id,
         link_faults=link_faults,
+        sample_copies=ap.firmware_copies,
     )
-    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm)
+    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm, copies=ap.firmware_copies)
     flight = Lockstep(sim, emu, top, vehicle)
     gs: GroundStation | None = None
     if ground is not None:

@@ -71,7 +71,9 @@ class FirmwarePump:
         self.ground = ground
         self.hub = hub
         self.clock = clock
-        self.link = TopsideLink(system_id=ap.system_id, pwm=vehicle.config.thrusters.pwm)
+        self.link = TopsideLink(
+            system_id=ap.system_id, pwm=vehicle.config.thrusters.pwm, copies=ap.firmware_copies
+        )
         if firmware_tlog is not None:
             self.link.on_frame = firmware_tlog.record
         if ground is not None:
@@ -125,14 +127,15 @@ class FirmwarePump:
             self.done.set()
 
     async def _after_step(self, result: StepResult) -> None:
+        """The command first, in one write with the armed-state heartbeat it needs; everything
+        for the ground station (telemetry encoding, mission events) only once it is written."""
         v = self.vehicle
         if self.options.auto_arm and not v.armed and v.core.estimator.calibrated:
             v.arm()
             v.start_mission()
-        if v.outputs_enabled != self._sent_armed:
-            await self._send_heartbeat()
+        heartbeat = self._heartbeat_bytes() if v.outputs_enabled != self._sent_armed else b""
         stamp = round(result.time_s * 1000.0)
-        await self.stream.write(self.link.encode_command(ThrusterCommand(stamp, result.pwm_us)))
+        await self.stream.write(heartbeat + self.link.encode_command(ThrusterCommand(stamp, result.pwm_us)))
         self.commands_sent += 1
         if self.commands_sent == 1 and self.on_ready is not None:
             self.on_ready()  # the firmware link carries samples and commands: ready to fly
@@ -158,9 +161,12 @@ class FirmwarePump:
             await asyncio.sleep(HEARTBEAT_PERIOD_S)
 
     async def _send_heartbeat(self) -> None:
+        await self.stream.write(self._heartbeat_bytes())
+
+    def _heartbeat_bytes(self) -> bytes:
         # "armed" on the firmware link means "apply my commands": armed, or a motor test
         self._sent_armed = enabled = self.vehicle.outputs_enabled
-        await self.stream.write(self.link.encode_heartbeat(TopsideHeartbeat(armed=enabled)))
+        return self.link.encode_heartbeat(TopsideHeartbeat(armed=enabled))
 
     async def _gcs_read_loop(self) -> None:
         assert self.ground is not None and self.hub is not None

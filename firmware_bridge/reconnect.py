@@ -57,7 +57,7 @@ class ReconnectingStream:
         self._on_lost = on_lost
         self._inner: ByteStream | None = None
         self._queue: collections.deque[tuple[float, bytes]] = collections.deque()
-        self._readable = asyncio.Event()
+        self._waiter: asyncio.Future[None] | None = None
         self._closed = asyncio.Event()
         self.connected = asyncio.Event()
         """set while a device is open."""
@@ -120,7 +120,7 @@ class ReconnectingStream:
                 self.dropped_chunks += 1
             self.last_data_s = now_s = self._clock()
             self._queue.append((now_s, data))
-            self._readable.set()
+            self._wake()
         return "closed"
 
     async def _sleep(self, delay_s: float) -> None:
@@ -130,17 +130,27 @@ class ReconnectingStream:
     # -- the consumer side: ByteStream ----------------------------------------------------------
 
     async def read(self) -> bytes:
+        """Everything queued, as one chunk (waits for the device's next bytes when none is)."""
         while not self._closed.is_set():
-            if self._queue and not self.hold_reads.is_set():
-                return self._queue.popleft()[1]
-            self._readable.clear()
-            waiters = [asyncio.ensure_future(e.wait()) for e in (self._readable, self._closed)]
+            queue = self._queue
+            if queue and not self.hold_reads.is_set():
+                if len(queue) == 1:
+                    return queue.popleft()[1]
+                data = b"".join(chunk for _, chunk in queue)
+                queue.clear()
+                return data
+            fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+            self._waiter = fut  # woken by new bytes or close()
             try:
-                await asyncio.wait(waiters, return_when=asyncio.FIRST_COMPLETED)
+                await fut
             finally:
-                for w in waiters:
-                    w.cancel()
+                self._waiter = None
         return b""
+
+    def _wake(self) -> None:
+        fut = self._waiter
+        if fut is not None and not fut.done():
+            fut.set_result(None)
 
     async def write(self, data: bytes) -> None:
         inner = self._inner
@@ -153,6 +163,7 @@ class ReconnectingStream:
 
     async def close(self) -> None:
         self._closed.set()
+        self._wake()
         inner = self._inner
         if inner is not None:
             with contextlib.suppress(Exception):

@@ -82,6 +82,14 @@ class FdStream:
     """A :class:`ByteStream` over a non-blocking file descriptor (pty master, serial device).
 
     One reader at a time; writers are serialised by a lock so frames never interleave.
+
+    The fd stays registered with the event loop for reading from the first read that has to
+    wait until the stream is closed, so a reader that keeps up costs one ``os.read`` (everything
+    available, up to 64 KiB) per wake-up and no epoll register/unregister per read. The
+    registration is paused only when the fd turns readable while nobody waits to read (a busy
+    consumer), so a level-triggered poll never spins; the next read that waits resumes it.
+    A write is one ``os.write`` when the fd takes it whole; the writer is registered only while a
+    write waits for room.
     """
 
     def __init__(
@@ -107,7 +115,10 @@ class FdStream:
         self._eof = False
         self._read_waiter: asyncio.Future[None] | None = None
         self._write_waiter: asyncio.Future[None] | None = None
+        self._reading = False  # the fd is registered with the loop for reading
         self._write_lock = asyncio.Lock()
+        self.reader_registrations = 0
+        """times the fd was registered for reading (1 for a reader that keeps up)."""
 
     @property
     def fd(self) -> int:
@@ -118,7 +129,7 @@ class FdStream:
             try:
                 data = os.read(self._fd, _READ_SIZE)
             except BlockingIOError:
-                await self._wait(readable=True)
+                await self._wait_readable()
                 continue
             except OSError as exc:
                 if exc.errno in _EOF_ERRNOS:
@@ -131,6 +142,28 @@ class FdStream:
             return data
         return b""
 
+    async def _wait_readable(self) -> None:
+        fut: asyncio.Future[None] = self._loop.create_future()
+        self._read_waiter = fut
+        if not self._reading:
+            self._loop.add_reader(self._fd, self._on_readable)
+            self._reading = True
+            self.reader_registrations += 1
+        try:
+            await fut
+        finally:
+            self._read_waiter = None
+
+    def _on_readable(self) -> None:
+        fut = self._read_waiter
+        if fut is None or fut.done():
+            # nobody waits (the consumer is busy with the last read): pause, or a level-triggered
+            # poll would call back on every loop iteration until it reads
+            self._loop.remove_reader(self._fd)
+            self._reading = False
+            return
+        fut.set_result(None)
+
     async def write(self, data: bytes) -> None:
         view = memoryview(data)
         async with self._write_lock:
@@ -140,7 +173,7 @@ class FdStream:
                 try:
                     n = os.write(self._fd, view)
                 except BlockingIOError:
-                    await self._wait(readable=False)
+                    await self._wait_writable()
                     continue
                 except OSError as exc:
                     if exc.errno in _EOF_ERRNOS:
@@ -148,27 +181,16 @@ class FdStream:
                     raise
                 view = view[n:]
 
-    async def _wait(self, *, readable: bool) -> None:
+    async def _wait_writable(self) -> None:
         fut: asyncio.Future[None] = self._loop.create_future()
-        add, remove = (
-            (self._loop.add_reader, self._loop.remove_reader)
-            if readable
-            else (self._loop.add_writer, self._loop.remove_writer)
-        )
-        if readable:
-            self._read_waiter = fut
-        else:
-            self._write_waiter = fut
-        add(self._fd, _wake, fut)
+        self._write_waiter = fut
+        self._loop.add_writer(self._fd, _wake, fut)
         try:
             await fut
         finally:
             if not self._closed:
-                remove(self._fd)
-            if readable:
-                self._read_waiter = None
-            else:
-                self._write_waiter = None
+                self._loop.remove_writer(self._fd)
+            self._write_waiter = None
 
     async def close(self) -> None:
         if self._closed:
@@ -179,6 +201,7 @@ class FdStream:
                 _wake(fut)
         self._loop.remove_reader(self._fd)
         self._loop.remove_writer(self._fd)
+        self._reading = False
         if self._close_fd:
             with contextlib.suppress(OSError):
                 os.close(self._fd)

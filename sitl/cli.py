@@ -102,6 +102,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="no command for this long (wall clock) → every output neutral "
         "(default: the vehicle's autopilot.firmware.watchdog_s, 0.5 s)",
     )
+    p.add_argument(
+        "--copies",
+        type=int,
+        choices=(1, 2),
+        default=None,
+        help="each sample frame goes this many times (default: the vehicle's "
+        "autopilot.firmware.copies, 2)",
+    )
+    p.add_argument(
+        "--uart-pacing",
+        action="store_true",
+        help="deliver the firmware's bytes at the baud of a serial: --link (10 bits a byte), as a "
+        "real UART would, instead of as fast as a pty takes them; a --rate-hz above what the baud "
+        "carries is refused (default: off)",
+    )
     p.add_argument("--system-id", type=int, default=None, metavar="ID", help="MAVLink system id (default: 1)")
     p.add_argument("--initial-yaw-deg", type=number(-360.0, 360.0), metavar="D", help="initial heading ψ(0)")
     p.add_argument("--initial-depth-m", type=number(-1.0, 1000.0), metavar="D", help="initial depth z(0)")
@@ -226,7 +241,7 @@ class _TruthLog:
 
 
 async def _run(args: argparse.Namespace) -> int:
-    from sitl.firmware import link_budget, run_firmware
+    from sitl.firmware import UartPacedStream, run_firmware
     from sitl.simulator import Simulator
 
     try:
@@ -271,14 +286,21 @@ async def _run(args: argparse.Namespace) -> int:
         return _fail(f"--link: {exc}")
     rate_hz = args.rate_hz if args.rate_hz is not None else plant.sensors.rate_hz
     watchdog_s = args.watchdog_s if args.watchdog_s is not None else vehicle.autopilot.firmware_watchdog_s
+    copies = args.copies if args.copies is not None else vehicle.autopilot.firmware_copies
     if spec.kind == "serial" and spec.baud:
-        budget = link_budget(rate_hz, spec.baud, with_position=plant.sensors.position.enabled)
-        if budget["load"] > 1.0:
-            print(
-                f"{PROG}: warning: {rate_hz:g} Hz does not fit {spec.baud} baud "
-                f"(≈ {budget['max_rate_hz']:.0f} Hz ceiling); a real tether would drop samples",
-                file=sys.stderr,
-            )
+        from firmware_bridge.budget import rate_error
+
+        sensors = plant.sensors
+        why = rate_error(
+            rate_hz, spec.baud, position_hz=sensors.position.rate_hz if sensors.position.enabled else 0.0,
+            sample_copies=copies, command_copies=copies,
+        )  # fmt: skip
+        if why is not None and args.uart_pacing:
+            return _fail(f"--rate-hz: {why}")
+        if why is not None:
+            print(f"{PROG}: warning: {why}; a real tether would drop samples", file=sys.stderr)
+    elif args.uart_pacing:
+        return _fail(f"--uart-pacing: needs a serial: --link with a baud, got {args.link!r}")
 
     try:
         sim = Simulator(
@@ -303,6 +325,9 @@ async def _run(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         print(f"{PROG}: error: cannot open the link: {exc}", file=sys.stderr)
         return 1
+    if args.uart_pacing:
+        assert spec.baud is not None
+        stream = UartPacedStream(stream, spec.baud)
 
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
@@ -312,7 +337,7 @@ async def _run(args: argparse.Namespace) -> int:
     scen = f", scenario {args.scenario}" if args.scenario else ""
     print(
         f"{PROG}: link {stream.description}, pace {args.pace}, seed {args.seed}, vehicle {vehicle.name}, "
-        f"{rate_hz:g} Hz, watchdog {watchdog_s:g} s{scen}",
+        f"{rate_hz:g} Hz, copies {copies}, watchdog {watchdog_s:g} s{scen}",
         file=sys.stderr,
         flush=True,
     )
@@ -338,6 +363,7 @@ async def _run(args: argparse.Namespace) -> int:
             stop=stop,
             on_sample=truth,
             link_faults=link_faults,
+            sample_copies=copies,
         )
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.remove_signal_handler(sig)
@@ -345,7 +371,9 @@ async def _run(args: argparse.Namespace) -> int:
         f"{PROG}: {stats.stop_reason}: {stats.samples_sent} samples, {stats.sim_time_s:.2f} s of plant time "
         f"in {stats.wall_s:.2f} s, {stats.commands_received} commands, "
         f"{stats.watchdog_trips} watchdog trips, {stats.lockstep_timeouts} lockstep timeouts"
+        + f", {stats.unanswered_samples} samples unanswered"
         + (f", {stats.dropped_writes} samples nobody read" if stats.dropped_writes else "")
+        + (f", {stream.overruns} UART overruns" if isinstance(stream, UartPacedStream) else "")
         + ("" if link_faults is None else f", link faults {link_faults.summary()}"),
         file=sys.stderr,
     )

@@ -20,6 +20,7 @@ is called. :func:`run_firmware` is the asyncio shell, in one of two paces:
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import logging
 import math
@@ -31,13 +32,8 @@ from typing import Literal
 import numpy as np
 
 from autopilot.config import PwmRange
-from firmware_bridge.link import (
-    DEFAULT_SAMPLE_COPIES,
-    DEFAULT_UPLINK_COPIES,
-    FirmwareLink,
-    LinkHealth,
-    command_stamp_ms,
-)
+from firmware_bridge.budget import BITS_PER_BYTE, link_budget
+from firmware_bridge.link import DEFAULT_SAMPLE_COPIES, FirmwareLink, LinkHealth, command_stamp_ms
 from firmware_bridge.messages import (
     FirmwareHeartbeat,
     FirmwareStatus,
@@ -55,6 +51,7 @@ __all__ = [
     "FirmwareEmulator",
     "FirmwareRunStats",
     "Pace",
+    "UartPacedStream",
     "link_budget",
     "run_firmware",
 ]
@@ -66,43 +63,12 @@ HEARTBEAT_TIMEOUT_S = 3.0
 """No topside HEARTBEAT for this long (wall clock) → disarmed."""
 TELEMETRY_HZ = 1.0
 """HEARTBEAT and SYS_STATUS rate, in plant time."""
-
-# MAVLink 2 frame sizes on the wire (tooling-notes.md), for the link budget
-_FRAME_BYTES = {"SCALED_IMU": 35, "SCALED_PRESSURE": 26, "LOCAL_POSITION_NED": 40, "SERVO_OUTPUT_RAW": 32}
-_BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
+ANSWER_WINDOW = 16
+"""samples a late command may still answer (``FirmwareRunStats.unanswered_samples``)."""
 
 # Illustrative battery draw: ~0.2 A per newton at 48 V (BTD150-class thruster), 0.3 A idle.
 _IDLE_CURRENT_A = 0.3
 _CURRENT_PER_N_A = 0.2
-
-
-def link_budget(
-    rate_hz: float,
-    baud: int,
-    *,
-    with_position: bool = False,
-    sample_copies: int = DEFAULT_SAMPLE_COPIES,
-    command_copies: int = DEFAULT_UPLINK_COPIES,
-) -> dict[str, float]:
-    """Wire time of one sample and one command at ``baud``, every copy included, and the busier
-    direction's load.
-
-    At 115200 baud an IMU + pressure sample is 5.3 ms and an 8-output command 2.8 ms; each sent
-    twice (the defaults), 10.6 ms and 5.6 ms, so the link tops out near 94 samples/s (185 with
-    single copies); ``load`` > 1 means ``rate_hz`` does not fit.
-    """
-    sample_b = _FRAME_BYTES["SCALED_IMU"] + _FRAME_BYTES["SCALED_PRESSURE"]
-    if with_position:
-        sample_b += _FRAME_BYTES["LOCAL_POSITION_NED"]
-    byte_s = _BITS_PER_BYTE / baud
-    sample_s = sample_copies * sample_b * byte_s
-    command_s = command_copies * _FRAME_BYTES["SERVO_OUTPUT_RAW"] * byte_s
-    return {
-        "sample_s": sample_s,
-        "command_s": command_s,
-        "max_rate_hz": 1.0 / sample_s,
-        "load": rate_hz * max(sample_s, command_s),
-    }
 
 
 @dataclass
@@ -119,6 +85,10 @@ class FirmwareRunStats:
     """lockstep: the command for a sample did not come within ``watchdog_s``."""
     unmatched_commands: int = 0
     """commands stamped with another sample than the last one sent (late answers)."""
+    unanswered_samples: int = 0
+    """samples no command ever answered (lost on the way, or never sent), counted once a sample
+    is ``ANSWER_WINDOW`` samples old, for the samples sent after the first command arrived; the
+    last few still in flight at the end are not counted."""
     watchdog_trips: int = 0
     """transitions from applying commands to neutral (commands stopped, disarmed, heartbeat lost)."""
     events_started_s: float | None = None
@@ -151,6 +121,7 @@ class FirmwareEmulator:
         system_id: int = 1,
         heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S,
         link_faults: LinkFaults | None = None,
+        sample_copies: int = DEFAULT_SAMPLE_COPIES,
     ) -> None:
         if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= 1000.0):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate_hz!r}")
@@ -165,7 +136,7 @@ class FirmwareEmulator:
         self.watchdog_s = float(watchdog_s)
         self.heartbeat_timeout_s = float(heartbeat_timeout_s)
         n = sim.thruster_count
-        self.link = FirmwareLink(system_id, output_count=n)
+        self.link = FirmwareLink(system_id, output_count=n, sample_copies=sample_copies)
         self._neutral = np.full(n, float(pwm.neutral_us))
         self.outputs_us = self._neutral.copy()
         """PWM the plant gets over the next period."""
@@ -180,6 +151,8 @@ class FirmwareEmulator:
         self._hb_s: float | None = None
         self._sample_ms: int | None = None
         self._answered = False
+        self._recent: collections.OrderedDict[int, bool | None] = collections.OrderedDict()
+        """stamps (as commands carry them back) of the last ANSWER_WINDOW samples → answered."""
         self._next_telemetry_s = sim.time_s
         self._periods = 0
         self._t0_s = sim.time_s
@@ -199,6 +172,8 @@ class FirmwareEmulator:
             if isinstance(m, ThrusterCommand):
                 self.stats.commands_received += 1
                 self._cmd, self._cmd_s = m, now_s
+                if self._recent.get(m.sample_time_ms) is False:
+                    self._recent[m.sample_time_ms] = True
                 if self._sample_ms is not None and m.sample_time_ms == command_stamp_ms(self._sample_ms):
                     self._answered = True
                 else:
@@ -295,6 +270,13 @@ class FirmwareEmulator:
             parts.append(self.link.encode_sample(imu, pressure, position))
         self._sample_ms = t_ms
         self._answered = False
+        recent = self._recent
+        # None: sent before the topside answered anything (nobody to count it against)
+        recent[command_stamp_ms(t_ms)] = False if self.stats.commands_received else None
+        if len(recent) > ANSWER_WINDOW:
+            _, answered = recent.popitem(last=False)
+            if answered is False:
+                self.stats.unanswered_samples += 1
         data = b"".join(parts)
         if faults is not None:
             data = faults.downlink(data, sim.time_s)
@@ -317,6 +299,135 @@ class FirmwareEmulator:
 # --------------------------------------------------------------------------- asyncio shell
 
 
+class _Wake:
+    """A one-waiter wake-up with an optional timeout: a future and a timer handle, no task (an
+    ``asyncio.wait_for`` per sample would make a task per sample). ``set()`` before ``wait()``
+    makes the next wait return at once."""
+
+    def __init__(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._fut: asyncio.Future[None] | None = None
+        self._pending = False
+
+    def set(self) -> None:
+        fut = self._fut
+        if fut is not None:
+            if not fut.done():
+                fut.set_result(None)
+        else:
+            self._pending = True
+
+    def clear(self) -> None:
+        self._pending = False
+
+    async def wait(self, timeout_s: float | None = None) -> None:
+        if self._pending:
+            self._pending = False
+            return
+        fut = self._fut = self._loop.create_future()
+        timer = None if timeout_s is None else self._loop.call_later(max(timeout_s, 0.0), _resolve, fut)
+        try:
+            await fut
+        finally:
+            self._fut = None
+            if timer is not None:
+                timer.cancel()
+
+
+def _resolve(fut: asyncio.Future[None]) -> None:
+    if not fut.done():
+        fut.set_result(None)
+
+
+class UartPacedStream:
+    """The firmware's writes at a UART's pace (``autopilot-sitl --uart-pacing``): a pty moves
+    bytes as fast as they are written, a 115200-baud tether at 11 520 bytes a second.
+
+    ``write`` never blocks the firmware (a UART's DMA sends while the CPU goes on): each write
+    is queued behind what is still on the wire and handed to ``inner`` when its last byte would
+    arrive, ``len × 10 / baud`` seconds after the wire was free. A write finding more than
+    ``max_backlog_s`` of bytes still waiting is dropped (a transmit FIFO overrun; counted in
+    ``overruns``): a rate above the link's capacity loses samples rather than delaying them
+    without bound. One drain task for the stream's life; reads go straight to ``inner``.
+    """
+
+    def __init__(
+        self,
+        inner: ByteStream,
+        baud: int,
+        *,
+        max_backlog_s: float = 0.05,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
+        if not (isinstance(baud, int) and baud > 0):
+            raise ValueError(f"baud must be a positive integer, got {baud!r}")
+        self.inner = inner
+        self.description = f"{inner.description} (paced at {baud} baud)"
+        self.baud = baud
+        self.byte_s = BITS_PER_BYTE / baud
+        self.max_backlog_s = max_backlog_s
+        loop = asyncio.get_running_loop()
+        self._clock = clock or loop.time
+        self._free_s = 0.0
+        self._queue: collections.deque[tuple[float, bytes]] = collections.deque()
+        self._wake = _Wake()
+        self._closed = False
+        self._error: BaseException | None = None
+        self.overruns = 0
+        self.bytes_paced = 0
+        self._task = loop.create_task(self._drain())
+
+    async def read(self) -> bytes:
+        return await self.inner.read()
+
+    async def write(self, data: bytes) -> None:
+        if self._error is not None:
+            raise ConnectionError(f"{self.description}: {self._error}")
+        if self._closed:
+            raise ConnectionError(f"{self.description}: closed")
+        now = self._clock()
+        start = max(now, self._free_s)
+        if start - now > self.max_backlog_s:
+            self.overruns += 1
+            return
+        self._free_s = start + len(data) * self.byte_s
+        self.bytes_paced += len(data)
+        self._queue.append((self._free_s, data))
+        self._wake.set()
+
+    async def _drain(self) -> None:
+        queue = self._queue
+        try:
+            while True:
+                if not queue:
+                    await self._wake.wait()
+                    continue
+                due_s, data = queue[0]
+                delay = due_s - self._clock()
+                if delay > 0.0:
+                    await asyncio.sleep(delay)
+                queue.popleft()
+                await self.inner.write(data)
+        except (ConnectionError, OSError) as exc:
+            self._error = exc
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._queue and self._error is None:  # the last words (neutral, disarmed) still go out
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._until_drained(), 0.5)
+        self._task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await self._task
+        await self.inner.close()
+
+    async def _until_drained(self) -> None:
+        while self._queue and not self._task.done():
+            await asyncio.sleep(self.byte_s * 64)
+
+
 async def run_firmware(
     stream: ByteStream,
     sim: Simulator,
@@ -332,27 +443,37 @@ async def run_firmware(
     on_sample: Callable[[Simulator], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
     link_faults: LinkFaults | None = None,
+    sample_copies: int = DEFAULT_SAMPLE_COPIES,
 ) -> FirmwareRunStats:
     """Run the emulated firmware on ``stream`` until ``duration_s`` of plant time, EOF, a link
     error or ``stop``; then outputs go neutral, a last (disarmed) HEARTBEAT is attempted and the
     stream is closed. Cancellation does the same and re-raises.
 
-    ``on_sample(sim)`` is called after each sample is sent (the truth log's hook).
+    ``on_sample(sim)`` is called after each sample is sent (the truth log's hook). Waiting costs
+    no task per sample: the reader wakes the pace loop through a future, timeouts are timer
+    handles, and in realtime one writer task takes each sample from a one-sample slot.
     """
     if pace not in ("lockstep", "realtime"):
         raise ValueError(f"pace must be 'lockstep' or 'realtime', got {pace!r}")
     if not (math.isfinite(speed) and speed > 0.0):
         raise ValueError(f"speed must be a positive number, got {speed!r}")
     emu = FirmwareEmulator(
-        sim, rate_hz=rate_hz, pwm=pwm, watchdog_s=watchdog_s, system_id=system_id, link_faults=link_faults
-    )
+        sim, rate_hz=rate_hz, pwm=pwm, watchdog_s=watchdog_s, system_id=system_id, link_faults=link_faults,
+        sample_copies=sample_copies,
+    )  # fmt: skip
     stats = emu.stats
-    got = asyncio.Event()  # bytes arrived (or EOF/stop): the lockstep wait re-checks
+    got = _Wake()  # bytes arrived (or EOF/stop): the lockstep wait re-checks
+    tick = _Wake()  # EOF or stop: the realtime wait ends early
     halt = asyncio.Event()  # EOF or stop: the pace loop ends
     state = {"eof": False}
     t_end = None if duration_s is None else sim.time_s + duration_s - 1e-9
     wall0 = clock()
     period_wall_s = emu.period_s / speed
+
+    def halt_all() -> None:
+        halt.set()
+        got.set()
+        tick.set()
 
     async def reader() -> None:
         try:
@@ -362,8 +483,7 @@ async def run_firmware(
         except OSError as exc:
             log.warning("firmware link read failed: %s", exc)
         state["eof"] = True
-        halt.set()
-        got.set()
+        halt_all()
 
     def done() -> str | None:
         if halt.is_set():
@@ -372,36 +492,22 @@ async def run_firmware(
             return "duration"
         return None
 
-    async def send_sample() -> None:
-        data = emu.sample()
-        if pace == "realtime":
-            # A UART never stalls the vehicle: bytes nobody takes within a period are lost (the
-            # receiver drops the cut frame), and the plant keeps its clock.
-            try:
-                await asyncio.wait_for(stream.write(data), period_wall_s)
-            except TimeoutError:
-                stats.dropped_writes += 1
-        else:
-            await stream.write(data)
-        if on_sample is not None:
-            on_sample(sim)
-
     async def lockstep() -> None:
         # Sample 0 waits for the topside's first frame (its 1 Hz HEARTBEAT at the latest): sent
         # earlier it would be lost to a peer that opens the port later (pyserial flushes on open).
         while emu.link.health.last_seen_s is None and not halt.is_set():
-            got.clear()
             await got.wait()
         while done() is None:
-            await send_sample()
+            got.clear()
+            await stream.write(emu.sample())
+            if on_sample is not None:
+                on_sample(sim)
             deadline = clock() + watchdog_s
             while emu.awaiting_answer() and not halt.is_set():
                 remaining = deadline - clock()
                 if remaining <= 0.0:
                     break
-                got.clear()
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(got.wait(), remaining)
+                await got.wait(remaining)
             if halt.is_set():
                 break
             if emu.awaiting_answer():
@@ -410,19 +516,51 @@ async def run_firmware(
             emu.step()
 
     async def realtime() -> None:
-        next_tick = clock()
-        while done() is None:
-            await send_sample()
-            next_tick += period_wall_s
-            now = clock()
-            if next_tick < now - period_wall_s:
-                next_tick = now  # fell behind (slow host): skip ticks, never burst
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(halt.wait(), max(next_tick - now, 0.0))
-            if halt.is_set():
-                break
-            emu.update_outputs(clock())
-            emu.step()
+        # A UART never stalls the vehicle: a sample the link has not taken by the next tick is
+        # lost (the receiver drops a cut frame), and the plant keeps its clock.
+        slot: list[bytes] = []
+        ready = _Wake()
+        failure: list[BaseException] = []
+
+        async def writer() -> None:
+            try:
+                while True:
+                    if not slot:
+                        await ready.wait()
+                        continue
+                    await stream.write(slot[0])
+                    slot.clear()
+            except ConnectionError as exc:
+                failure.append(exc)
+                halt_all()
+
+        write_task = asyncio.get_running_loop().create_task(writer())
+        try:
+            next_tick = clock()
+            while done() is None:
+                data = emu.sample()
+                if slot:
+                    stats.dropped_writes += 1  # the last one is still not on the wire
+                else:
+                    slot.append(data)
+                    ready.set()
+                if on_sample is not None:
+                    on_sample(sim)
+                next_tick += period_wall_s
+                now = clock()
+                if next_tick < now - period_wall_s:
+                    next_tick = now  # fell behind (slow host): skip ticks, never burst
+                await tick.wait(next_tick - now)
+                if halt.is_set():
+                    break
+                emu.update_outputs(clock())
+                emu.step()
+        finally:
+            write_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await write_task
+        if failure:
+            raise failure[0]
 
     async def pace_loop() -> None:
         try:
@@ -442,8 +580,7 @@ async def run_firmware(
             for w in waits:
                 w.cancel()
         if not loop_task.done():
-            halt.set()
-            got.set()
+            halt_all()
             loop_task.cancel()
         read_task.cancel()
 
