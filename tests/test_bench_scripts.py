@@ -22,6 +22,7 @@ CASES = [
     ("bench_link.py", ["--n", "200"], "p99"),
     ("bench_plant.py", ["--samples", "20", "--repeats", "1"], "p99"),
     ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "real-time factor"),
+    ("bench_latency.py", ["--samples", "20", "--rate-hz", "100", "--rate-hz", "0"], "ratio p50"),
     ("bench_memory.py", ["--runs", "1", "--serve-s", "1"], "SITL process peak"),
     ("bench_campaign.py", ["--n", "1", "--repeats", "1"], "runs/min median"),
     ("fuzz_links.py", ["--frames", "400", "--chunk", "100"], "no exception, no refused state change"),
