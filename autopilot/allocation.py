@@ -44,6 +44,7 @@ without heaving).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,6 +175,13 @@ class Allocator:
         self._rows0 = [[j for j in axes if levels[j] == 0] for axes, _ in self.blocks]
         """each block's level-0 (kept) axes: the rows its redistribution keeps exact."""
         self._rows1 = [[j for j in axes if levels[j] == 1] for axes, _ in self.blocks]
+        self._pinv_high = _sparse_pinv(self._Tp_rows, [j for j in range(6) if levels[j] == 0])
+        """``_pinv`` of τ with the level-1 axes zeroed, bit for bit, skipping T⁺'s zeros."""
+        self._pinv_low = _sparse_pinv(self._Tp_rows, self._low)
+        """``_pinv`` of τ with the level-0 axes zeroed, bit for bit, skipping T⁺'s zeros."""
+        uniform = len(set(self._lo)) == 1 and len(set(self._hi)) == 1
+        self._uniform_limits: tuple[float, float] | None = (self._lo[0], self._hi[0]) if uniform else None
+        """(f_min, f_max) when every thruster has the same limits: one min/max tells feasibility."""
         self._redistribution: dict[tuple[int, tuple[int, ...]], _RedistributionMap] = {}
         """(block, free thrusters) → (T₀,F⁺ rows, T₀,F T₀,F⁺ when not the identity); built on first use."""
 
@@ -191,21 +199,24 @@ class Allocator:
             # (a finite sum is proof enough; an overflowing one is checked element by element)
             # Never let NaN reach a thruster: neutral, and every axis undelivered.
             return AllocationResult(np.zeros(self.n), np.zeros(6), 0.0, np.ones(6, dtype=bool))
-        high = list(tl)
         low_axes = self._low
-        for i in low_axes:
-            high[i] = 0.0
-        f = self._pinv(high)
+        f = self._pinv_high(tl)  # T⁺τ₀: τ with the level-1 axes zeroed
         lo_lim, hi_lim, block_of = self._lo, self._hi, self._block_of_thruster
-        scales = [1.0] * len(self.blocks)
-        for fi, lo, hi, b in zip(f, lo_lim, hi_lim, block_of, strict=True):
-            if fi > hi:
-                scales[b] = min(scales[b], hi / fi)
-            elif fi < lo:
-                scales[b] = min(scales[b], lo / fi)
-        s = min(scales)
+        uniform = self._uniform_limits
+        s = 1.0
+        if uniform is None or min(f) < uniform[0] or max(f) > uniform[1]:
+            scales = [1.0] * len(self.blocks)
+            for fi, lo, hi, b in zip(f, lo_lim, hi_lim, block_of, strict=True):
+                if fi > hi:
+                    scales[b] = min(scales[b], hi / fi)
+                elif fi < lo:
+                    scales[b] = min(scales[b], lo / fi)
+            s = min(scales)
         redistributed: list[int] = []
         if s < 1.0:
+            high = list(tl)
+            for i in low_axes:
+                high[i] = 0.0
             f = [fi * scales[b] for fi, b in zip(f, block_of, strict=True)]
             for b, sb in enumerate(scales):
                 if sb < 1.0:
@@ -214,25 +225,32 @@ class Allocator:
                         scales[b] = s_new
                         redistributed.append(b)
             s = min(scales)
-        if self._low and (redistributed or any(tl[i] != 0.0 for i in self._low)):
-            low = [0.0] * 6
-            for i in self._low:
-                low[i] = tl[i]
-            T_rows = self._T_rows
-            for b in redistributed:
-                # what level 0 left on this block's level-1 axes (its pitch moment, say)
-                for j in self._rows1[b]:
-                    low[j] -= sum(tj * fi for tj, fi in zip(T_rows[j], f, strict=True))
-            g = self._pinv(low)
-            s_low = [1.0] * len(self.blocks)
-            for fi, gi, lo, hi, b in zip(f, g, lo_lim, hi_lim, block_of, strict=True):
-                # headroom left by level 0 (≥ 0: level 0 alone is feasible)
-                if gi > 0.0 and fi + gi > hi:
-                    s_low[b] = min(s_low[b], max(hi - fi, 0.0) / gi)
-                elif gi < 0.0 and fi + gi < lo:
-                    s_low[b] = min(s_low[b], min(lo - fi, 0.0) / gi)
-            f = [fi + gi * s_low[b] for fi, gi, b in zip(f, g, block_of, strict=True)]
-            s = min(s, *s_low)
+        if low_axes and (redistributed or any(tl[i] != 0.0 for i in low_axes)):
+            if redistributed:
+                low = [0.0] * 6
+                for i in low_axes:
+                    low[i] = tl[i]
+                T_rows = self._T_rows
+                for b in redistributed:
+                    # what level 0 left on this block's level-1 axes (its pitch moment, say)
+                    for j in self._rows1[b]:
+                        low[j] -= sum(tj * fi for tj, fi in zip(T_rows[j], f, strict=True))
+                g = self._pinv(low)
+            else:
+                g = self._pinv_low(tl)  # T⁺τ₁: τ with the level-0 axes zeroed
+            fg = [fi + gi for fi, gi in zip(f, g, strict=True)]
+            if uniform is not None and min(fg) >= uniform[0] and max(fg) <= uniform[1]:
+                f = fg  # every s₁ is 1 (and gᵢ · 1 is gᵢ): level 1 fits as it is
+            else:
+                s_low = [1.0] * len(self.blocks)
+                for fi, gi, lo, hi, b in zip(f, g, lo_lim, hi_lim, block_of, strict=True):
+                    # headroom left by level 0 (≥ 0: level 0 alone is feasible)
+                    if gi > 0.0 and fi + gi > hi:
+                        s_low[b] = min(s_low[b], max(hi - fi, 0.0) / gi)
+                    elif gi < 0.0 and fi + gi < lo:
+                        s_low[b] = min(s_low[b], min(lo - fi, 0.0) / gi)
+                f = [fi + gi * s_low[b] for fi, gi, b in zip(f, g, block_of, strict=True)]
+                s = min(s, *s_low)
         if s < 1.0 or redistributed:
             # Clip only guards the last ulp of rounding; the scales already make f feasible.
             f_arr = np.array([min(hi, max(lo, fi)) for fi, lo, hi in zip(f, lo_lim, hi_lim, strict=True)])
@@ -323,6 +341,30 @@ class Allocator:
     def _pinv(self, t: list[float]) -> list[float]:
         t0, t1, t2, t3, t4, t5 = t
         return [r[0] * t0 + r[1] * t1 + r[2] * t2 + r[3] * t3 + r[4] * t4 + r[5] * t5 for r in self._Tp_rows]
+
+
+def _sparse_pinv(rows: list[list[float]], axes: list[int]) -> Callable[[list[float]], list[float]]:
+    """f = T⁺x, x being τ on ``axes`` and 0.0 elsewhere, as ``Allocator._pinv`` computes it bit for
+    bit, but summing only the terms whose T⁺ entry and axis are not zero.
+
+    The skipped terms are all ±0.0 (finite τ), and adding ±0.0 changes a partial sum only in the
+    sign of a zero; so a non-zero sum is exactly the full one, and a zero sum is recomputed in
+    full to get its sign. Generated once per allocator (the constants written as literals:
+    ``repr`` of a float reads back exactly).
+    """
+    body = ["def _pinv_sparse(t):", "    t0, t1, t2, t3, t4, t5 = t"]
+    for i, r in enumerate(rows):
+        terms = [f"({r[j]!r}) * t{j}" for j in range(6) if j in axes and r[j] != 0.0]
+        full = " + ".join(f"({r[j]!r}) * {f't{j}' if j in axes else '0.0'}" for j in range(6))
+        body.append(f"    f{i} = {' + '.join(terms) if terms else '0.0'}")
+        body.append(f"    if not f{i}:")
+        body.append(f"        f{i} = {full}")
+    body.append(f"    return [{', '.join(f'f{i}' for i in range(len(rows)))}]")
+    namespace: dict[str, object] = {}
+    exec("\n".join(body), namespace)  # our own source, from floats
+    fn = namespace["_pinv_sparse"]
+    assert callable(fn)
+    return fn  # type: ignore[return-value]
 
 
 def decoupled_blocks(T_pinv: np.ndarray, tol: float = 1e-9) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:

@@ -228,7 +228,11 @@ class _VerticalFilter:
 
 
 def _finite3(v: tuple[float, float, float]) -> bool:
-    return len(v) == 3 and math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+    # a finite sum proves the three finite; an overflowing one is checked value by value
+    return len(v) == 3 and (_isfinite(v[0] + v[1] + v[2]) or all(map(_isfinite, v)))
+
+
+_isfinite = math.isfinite
 
 
 class Estimator:
@@ -352,9 +356,11 @@ class Estimator:
             self._pos_x.age_s += dt_s
             self._pos_y.age_s += dt_s
 
-        self._update_attitude(imu, dt_s)
-        if isinstance(self._depth, _VerticalFilter) and self._have_attitude and _finite3(imu.accel_m_s2):
-            self._depth.predict(self._vertical_accel(imu.accel_m_s2), dt_s)
+        accel = imu.accel_m_s2
+        accel_ok = _finite3(accel)
+        self._update_attitude(imu, dt_s, accel_ok)
+        if accel_ok and self._have_attitude and isinstance(self._depth, _VerticalFilter):
+            self._depth.predict(self._vertical_accel(accel), dt_s)
         if pressure is not None:
             self._update_depth(pressure.pressure_pa)
         if not self._depth.finite():
@@ -367,8 +373,7 @@ class Estimator:
 
     # -- attitude ---------------------------------------------------------------------------
 
-    def _update_attitude(self, imu: ImuSample, dt_s: float) -> None:
-        accel_ok = _finite3(imu.accel_m_s2)
+    def _update_attitude(self, imu: ImuSample, dt_s: float, accel_ok: bool) -> None:
         mag_ok = _finite3(imu.mag_gauss)
         gyro_ok = _finite3(imu.gyro_rad_s)
         if not self._have_attitude:

@@ -88,10 +88,12 @@ class SensorMonitor:
         self.frozen_s = float(frozen_s)
         self.gravity_m_s2 = float(gravity_m_s2)
         self._streams = {name: _Stream() for name in SENSORS}
+        self._faults: dict[str, str] = {}
+        """``faults``, rebuilt when a stream's state changes (it runs every step)."""
 
     @property
     def faults(self) -> dict[str, str]:
-        return {n: s.fault for n, s in self._streams.items() if s.fault is not None}
+        return dict(self._faults)
 
     def ok(self, sensor: str) -> bool:
         return self._streams[sensor].fault is None
@@ -100,27 +102,37 @@ class SensorMonitor:
         """Fold one sample in (the IMU closes it); the state changes it caused."""
         t_s = imu.time_boot_ms * 1e-3
         out: list[SensorNotice] = []
-        vectors = {"gyro": imu.gyro_rad_s, "accel": imu.accel_m_s2, "mag": imu.mag_gauss}
-        for name, v in vectors.items():
-            out += self._judge(name, tuple(float(x) for x in v), t_s, vector=True)
+        judge = self._judge
+        for name, v in (("gyro", imu.gyro_rad_s), ("accel", imu.accel_m_s2), ("mag", imu.mag_gauss)):
+            notice = judge(name, tuple(map(float, v)), t_s, True)
+            if notice is not None:
+                out.append(notice)
         if pressure is not None:
-            out += self._judge("pressure", (float(pressure.pressure_pa),), pressure.time_boot_ms * 1e-3)
+            notice = judge("pressure", (float(pressure.pressure_pa),), pressure.time_boot_ms * 1e-3, False)
+            if notice is not None:
+                out.append(notice)
+        if out:
+            self._faults = {n: s.fault for n, s in self._streams.items() if s.fault is not None}
         return out
 
-    def _judge(
-        self, name: str, value: tuple[float, ...], t_s: float, *, vector: bool = False
-    ) -> list[SensorNotice]:
+    def _judge(self, name: str, value: tuple[float, ...], t_s: float, vector: bool) -> SensorNotice | None:
         s = self._streams[name]
-        finite = all(math.isfinite(x) for x in value)
-        if s.last is None or value != s.last or not finite:
-            if s.last is not None and finite:
+        # a finite sum proves every value finite; an overflowing one is checked value by value
+        finite = math.isfinite(sum(value)) or all(math.isfinite(x) for x in value)
+        last = s.last
+        if last is None or value != last or not finite:
+            if last is not None and finite:
                 s.changes += 1
             s.last, s.changed_s, s.same_count = value, t_s, 0
         else:
             s.same_count += 1
-        s.zero_count = s.zero_count + 1 if vector and all(x == 0.0 for x in value) else 0
+        s.zero_count = s.zero_count + 1 if vector and not any(value) else 0  # every value == 0.0
         if name == "accel" and finite:
-            n = math.sqrt(sum(x * x for x in value)) / self.gravity_m_s2
+            if len(value) == 3:
+                fx, fy, fz = value
+                n = math.sqrt(fx * fx + fy * fy + fz * fz) / self.gravity_m_s2
+            else:
+                n = math.sqrt(sum(x * x for x in value)) / self.gravity_m_s2
             s.bad_count = s.bad_count + 1 if not 0.5 <= n <= 1.5 else 0
         live = s.changes >= LIVE_CHANGES
         fault: str | None = None
@@ -133,6 +145,6 @@ class SensorMonitor:
         elif s.bad_count >= IMPLAUSIBLE_SAMPLES:
             fault = "implausible"
         if fault == s.fault:
-            return []
+            return None
         s.fault = fault
-        return [SensorNotice(name, fault, t_s)]
+        return SensorNotice(name, fault, t_s)
