@@ -223,7 +223,9 @@ class ControlCore:
     def thrust_to_pwm(self, f_n: np.ndarray) -> tuple[int, ...]:
         """Inverse thrust curve, thruster direction, clamp to the configured PWM range; never NaN.
 
-        ``ThrustCurve.pwm_one`` written out in the loop (the same operations in the same order).
+        ``ThrustCurve.pwm_one`` written out in the loop (the same operations in the same order),
+        each ``min(a, b)`` as ``b if b < a else a`` and ``max(a, b)`` as ``b if b > a else a``:
+        what the builtins return, NaN and signed zeros included, without a call each.
         """
         lo, hi = self.pwm_min_us, self.pwm_max_us
         c = self.curve
@@ -236,12 +238,22 @@ class ControlCore:
         for f, d, neutral in zip(f_n.tolist(), self.direction.tolist(), self.neutral_pwm, strict=True):
             t = f * d
             if t > 0.0:
-                v = min(fwd0 + min(t / f_max, 1.0) ** inv_exp * span_fwd, max_us)
+                x = t / f_max
+                v = fwd0 + (1.0 if 1.0 < x else x) ** inv_exp * span_fwd
+                if max_us < v:
+                    v = max_us
             elif t < 0.0:
-                v = max(rev0 - min(t / f_min, 1.0) ** inv_exp * span_rev, min_us)
+                x = t / f_min
+                v = rev0 - (1.0 if 1.0 < x else x) ** inv_exp * span_rev
+                if min_us > v:
+                    v = min_us
             else:
                 v = neutral_us  # exactly zero, or NaN
-            out.append(round(min(max(v, lo), hi)) if isfinite(v) else neutral)
+            if isfinite(v):
+                v = lo if lo > v else v
+                out.append(round(hi if hi < v else v))
+            else:
+                out.append(neutral)
         return tuple(out)
 
     def _neutral_result(self, est: StateEstimate, dt_s: float, ref: Reference | None) -> StepResult:

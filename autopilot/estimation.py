@@ -233,6 +233,7 @@ def _finite3(v: tuple[float, float, float]) -> bool:
 
 
 _isfinite = math.isfinite
+_new_object = object.__new__
 
 
 class Estimator:
@@ -425,10 +426,17 @@ class Estimator:
                     self._rotate_yaw(dpsi)
                     self._yaw_from_mag = True
         if self.ki > 0.0:
-            lim = MAX_GYRO_BIAS_RAD_S
-            self._bx = min(max(self._bx + self.ki * ex * dt_s, -lim), lim)
-            self._by = min(max(self._by + self.ki * ey * dt_s, -lim), lim)
-            self._bz = min(max(self._bz + self.ki * ez * dt_s, -lim), lim)
+            # min(max(b, −lim), lim) per axis, as conditionals (what the builtins return)
+            lim, nlim, ki = MAX_GYRO_BIAS_RAD_S, -MAX_GYRO_BIAS_RAD_S, self.ki
+            b = self._bx + ki * ex * dt_s
+            b = nlim if nlim > b else b
+            self._bx = lim if lim < b else b
+            b = self._by + ki * ey * dt_s
+            b = nlim if nlim > b else b
+            self._by = lim if lim < b else b
+            b = self._bz + ki * ez * dt_s
+            b = nlim if nlim > b else b
+            self._bz = lim if lim < b else b
         self._p, self._q_rate, self._r = gx + self._bx, gy + self._by, gz + self._bz
         kp = self.kp
         self._rotate_body(kp * ex, kp * ey, kp * ez, dt_s)
@@ -549,7 +557,10 @@ class Estimator:
         else:
             x_m = x_dot = y_m = y_dot = 0.0
 
-        return StateEstimate(
+        # StateEstimate(...) without the frozen dataclass's per-field object.__setattr__ (the same
+        # object: its fields are its __dict__)
+        est = _new_object(StateEstimate)
+        est.__dict__.update(
             time_s=time_s,
             eta=np.array((x_m, y_m, z_m, phi, theta, psi)),
             eta_dot=np.array((x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot)),
@@ -558,3 +569,4 @@ class Estimator:
             depth_valid=depth_valid,
             attitude_valid=self._have_attitude,
         )
+        return est
