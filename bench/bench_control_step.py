@@ -11,11 +11,12 @@ link's job, timed by bench_link.py. Timed per step by this thread's CPU time
 
 The old code is measured in the same run: ``--baseline REV`` (a git revision, default the one
 before the control-step work) is extracted with ``git archive`` into a temporary directory and
-this same script runs against it in a child process (``PYTHONPATH``), alternating old and new
-child runs, on the same frames. ``--baseline none`` measures the current code only. Also prints
-the load average and the peak memory (max RSS) of the children.
+this same script runs against it in a child process (``PYTHONPATH``), beside a child running
+the current code, on the same frames; the two take turns every ``--chunk`` steps, so both see
+the same load. ``--baseline none`` measures the current code only. Also prints the load average
+and the peak memory (max RSS) of the children.
 
-    python bench/bench_control_step.py [--steps 3000] [--repeats 5] [--baseline REV|none]
+    python bench/bench_control_step.py [--steps 3000] [--repeats 5] [--chunk 500] [--baseline REV|none]
 """
 
 from __future__ import annotations
@@ -77,57 +78,81 @@ def sample_frames(steps: int, seed: int = 1) -> list[bytes]:
     return out
 
 
-def measure(frames: list[bytes]) -> dict[str, object]:
-    """Time the armed steps over ``frames`` with whatever ``autopilot`` is importable."""
-    import autopilot
-    from autopilot.config import load_vehicle
-    from autopilot.gcs.modes import HELD_AXES, Mode
-    from autopilot.vehicle import Vehicle
-    from firmware_bridge.link import TopsideLink
-    from firmware_bridge.messages import ThrusterCommand
+class Stepper:
+    """The vehicle on ``frames``, timed a chunk of armed steps at a time (with whatever
+    ``autopilot`` is importable), so that two codes can take turns on the CPU."""
 
-    cfg = load_vehicle("leonard")
-    vehicle = Vehicle(cfg, mode=Mode.DEPTH_HOLD)
-    link = TopsideLink()
-    decoded = [link.receive(f, 0.0) for f in frames]
-    for msgs in decoded[:CALIBRATION_STEPS]:
-        for m in msgs:
-            vehicle.on_firmware_message(m)
-    vehicle.arm()
-    wall: list[float] = []
-    cpu: list[float] = []
-    pwm: list[tuple[int, ...]] = []
-    saturated = 0
-    thread_ns, perf_ns = time.thread_time_ns, time.perf_counter_ns
-    on_message, encode = vehicle.on_firmware_message, link.encode_command
-    gc.collect()
-    for msgs in decoded[CALIBRATION_STEPS:]:
-        t0 = perf_ns()
-        c0 = thread_ns()
-        for m in msgs:
-            r = on_message(m)
-            if r is not None:
-                encode(ThrusterCommand(round(r.time_s * 1000), r.pwm_us))
-        c1 = thread_ns()
-        t1 = perf_ns()
-        cpu.append((c1 - c0) / 1000.0)
-        wall.append((t1 - t0) / 1000.0)
-        last = vehicle.last
-        assert last is not None and last.controlling, "the step did not fly the controller"
-        pwm.append(last.pwm_us)
-        saturated += bool(last.saturated.any())
-    held = tuple(vehicle.core.held_axes)
-    assert held == HELD_AXES[Mode.DEPTH_HOLD], f"held axes {held}"
-    return {
-        "cpu_us": cpu,
-        "wall_us": wall,
-        "pwm_hash": hash(tuple(pwm)),
-        "saturated_steps": saturated,
-        "held": held,
-        "controller": vehicle.core.controller_name,
-        "autopilot": str(Path(autopilot.__file__).resolve().parent.parent),
-        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }
+    def __init__(self, frames: list[bytes]) -> None:
+        from autopilot.config import load_vehicle
+        from autopilot.gcs.modes import Mode
+        from autopilot.vehicle import Vehicle
+        from firmware_bridge.link import TopsideLink
+        from firmware_bridge.messages import ThrusterCommand
+
+        self.vehicle = Vehicle(load_vehicle("leonard"), mode=Mode.DEPTH_HOLD)
+        self.link = TopsideLink()
+        self.command = ThrusterCommand
+        decoded = [self.link.receive(f, 0.0) for f in frames]
+        for msgs in decoded[:CALIBRATION_STEPS]:
+            for m in msgs:
+                self.vehicle.on_firmware_message(m)
+        self.vehicle.arm()
+        self.todo = decoded[CALIBRATION_STEPS:]
+        self.pwm: list[tuple[int, ...]] = []
+        self.saturated = 0
+        gc.collect()
+
+    def run(self, n: int) -> tuple[list[float], list[float]]:
+        """Thread-CPU and wall µs of each of the next ``n`` steps."""
+        chunk, self.todo = self.todo[:n], self.todo[n:]
+        vehicle, command = self.vehicle, self.command
+        on_message, encode = vehicle.on_firmware_message, self.link.encode_command
+        thread_ns, perf_ns = time.thread_time_ns, time.perf_counter_ns
+        cpu: list[float] = []
+        wall: list[float] = []
+        for msgs in chunk:
+            t0 = perf_ns()
+            c0 = thread_ns()
+            for m in msgs:
+                r = on_message(m)
+                if r is not None:
+                    encode(command(round(r.time_s * 1000), r.pwm_us))
+            c1 = thread_ns()
+            t1 = perf_ns()
+            cpu.append((c1 - c0) / 1000.0)
+            wall.append((t1 - t0) / 1000.0)
+            last = vehicle.last
+            assert last is not None and last.controlling, "the step did not fly the controller"
+            self.pwm.append(last.pwm_us)
+            self.saturated += bool(last.saturated.any())
+        return cpu, wall
+
+    def summary(self) -> dict[str, object]:
+        import autopilot
+        from autopilot.gcs.modes import HELD_AXES, Mode
+
+        held = tuple(self.vehicle.core.held_axes)
+        assert held == HELD_AXES[Mode.DEPTH_HOLD], f"held axes {held}"
+        return {
+            "pwm_hash": hash(tuple(self.pwm)),
+            "saturated_steps": self.saturated,
+            "held": held,
+            "controller": self.vehicle.core.controller_name,
+            "autopilot": str(Path(autopilot.__file__).resolve().parent.parent),
+            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        }
+
+
+def serve(frames_file: Path) -> None:
+    """Child: a line "N" times the next N steps and answers their times; "end" the summary."""
+    stepper = Stepper(pickle.loads(frames_file.read_bytes()))
+    print("ready", flush=True)
+    for line in sys.stdin:
+        if line.strip() == "end":
+            print(json.dumps(stepper.summary()), flush=True)
+            return
+        cpu, wall = stepper.run(int(line))
+        print(json.dumps({"cpu_us": cpu, "wall_us": wall}), flush=True)
 
 
 def extract(rev: str, into: Path) -> Path:
@@ -141,17 +166,39 @@ def extract(rev: str, into: Path) -> Path:
     return root
 
 
-def child(tree: Path, frames_file: Path) -> dict[str, object]:
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run(
-        [sys.executable, __file__, "--child", str(frames_file)],
-        env=env,
-        cwd=str(tree),
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    return json.loads(out.stdout)
+class Child:
+    """This script serving ``Stepper`` chunks against the tree at ``tree`` (``PYTHONPATH``)."""
+
+    def __init__(self, tree: Path, frames_file: Path) -> None:
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__, "--child", str(frames_file)],
+            env=env,
+            cwd=str(tree),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert self._line() == "ready"
+
+    def _line(self) -> str:
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"child exited ({self.proc.wait()})")
+        return line.strip()
+
+    def ask(self, line: str) -> dict[str, object]:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        out: dict[str, object] = json.loads(self._line())
+        return out
+
+    def close(self) -> dict[str, object]:
+        out = self.ask("end")
+        self.proc.wait()
+        return out
 
 
 def stats(xs: list[float]) -> tuple[float, float, float]:
@@ -159,7 +206,7 @@ def stats(xs: list[float]) -> tuple[float, float, float]:
     return statistics.median(xs), q[98], max(xs)
 
 
-def run(steps: int, repeats: int, baseline: str) -> None:
+def run(steps: int, repeats: int, baseline: str, chunk: int) -> None:
     load0 = os.getloadavg()
     la = f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}"
     print(f"load average (1, 5, 15 min) at start: {la} on {os.cpu_count()} cores")
@@ -174,37 +221,48 @@ def run(steps: int, repeats: int, baseline: str) -> None:
                 trees = {"old": extract(baseline, tmpdir), "new": REPO}
             except (OSError, subprocess.CalledProcessError) as exc:
                 print(f"baseline {baseline}: not available ({exc}); measuring the current code only")
-        results: dict[str, list[dict[str, object]]] = {k: [] for k in trees}
+        cpu: dict[str, list[float]] = {k: [] for k in trees}
+        wall: dict[str, list[float]] = {k: [] for k in trees}
+        summaries: dict[str, list[dict[str, object]]] = {k: [] for k in trees}
         for rep in range(repeats):
-            for name, tree in trees.items():  # alternating: both see the same load
-                r = child(tree, frames_file)
-                results[name].append(r)
-                c, w = stats(r["cpu_us"]), stats(r["wall_us"])  # type: ignore[arg-type]
+            # one process per code and run; they take turns chunk by chunk, so that both see
+            # the same load (this machine's speed drifts by tens of % within seconds)
+            children = {name: Child(tree, frames_file) for name, tree in trees.items()}
+            run_cpu: dict[str, list[float]] = {k: [] for k in trees}
+            run_wall: dict[str, list[float]] = {k: [] for k in trees}
+            for _ in range(0, steps, chunk):
+                for name, c in children.items():
+                    r = c.ask(str(chunk))
+                    run_cpu[name] += r["cpu_us"]  # type: ignore[arg-type]
+                    run_wall[name] += r["wall_us"]  # type: ignore[arg-type]
+            for name, c in children.items():
+                summaries[name].append(c.close())
+                cs, ws = stats(run_cpu[name]), stats(run_wall[name])
+                cpu[name] += run_cpu[name]
+                wall[name] += run_wall[name]
                 print(
-                    f"run {rep + 1} {name:3s}: thread CPU median {c[0]:6.1f} µs p99 {c[1]:6.1f} µs"
-                    f" max {c[2]:7.1f} µs | wall median {w[0]:6.1f} µs p99 {w[1]:6.1f} µs"
-                    f" max {w[2]:7.1f} µs"
+                    f"run {rep + 1} {name:3s}: thread CPU median {cs[0]:6.1f} µs p99 {cs[1]:6.1f} µs"
+                    f" max {cs[2]:7.1f} µs | wall median {ws[0]:6.1f} µs p99 {ws[1]:6.1f} µs"
+                    f" max {ws[2]:7.1f} µs"
                 )
     load1 = os.getloadavg()
-    first = results["new"][0]
+    first = summaries["new"][0]
     print(
         f"\nscenario: leonard, armed in DEPTH_HOLD, held axes {first['held']}, controller"
-        f" {first['controller']}, {steps} steps x {repeats} runs per code"
+        f" {first['controller']}, {steps} steps x {repeats} runs per code, in turns of {chunk} steps"
         f" ({first['saturated_steps']} steps with an axis saturated)"
     )
-    if "old" in results:
-        same = all(r["pwm_hash"] == first["pwm_hash"] for rs in results.values() for r in rs)
-        where = results["old"][0]["autopilot"]
+    if "old" in summaries:
+        same = all(r["pwm_hash"] == first["pwm_hash"] for rs in summaries.values() for r in rs)
+        where = summaries["old"][0]["autopilot"]
         print(f"old code: {baseline} (from {where}); PWM identical to the new code's: {same}")
     print(f"code | {'CPU median':>10s} | {'CPU p99':>8s} | {'wall median':>11s} | {'wall p99':>8s} | max RSS")
-    for name, rs in results.items():
-        cpu = [x for r in rs for x in r["cpu_us"]]  # type: ignore[attr-defined]
-        wall = [x for r in rs for x in r["wall_us"]]  # type: ignore[attr-defined]
-        c, w = stats(cpu), stats(wall)
-        rss = max(float(r["max_rss_mb"]) for r in rs)  # type: ignore[arg-type]
+    for name in trees:
+        c, w = stats(cpu[name]), stats(wall[name])
+        rss = max(float(r["max_rss_mb"]) for r in summaries[name])  # type: ignore[arg-type]
         print(
             f"{name:4s} | {c[0]:7.1f} µs | {c[1]:5.1f} µs | {w[0]:8.1f} µs | {w[1]:5.1f} µs | {rss:.1f} MB"
-            f"   (all {len(cpu)} steps)"
+            f"   (all {len(cpu[name])} steps)"
         )
     print("target: thread-CPU p99 ≤ 50 µs")
     print(f"load average (1, 5, 15 min) at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
@@ -215,10 +273,11 @@ if __name__ == "__main__":
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--baseline", default=DEFAULT_BASELINE, help="git revision of the old code, or none")
+    ap.add_argument("--chunk", type=int, default=500, help="steps per turn of each code")
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child is not None:
         sys.path.remove(str(Path(__file__).resolve().parent))  # import only the tree under test
-        json.dump(measure(pickle.loads(a.child.read_bytes())), sys.stdout)
+        serve(a.child)
     else:
-        run(a.steps, a.repeats, a.baseline)
+        run(a.steps, a.repeats, a.baseline, max(1, min(a.chunk, a.steps)))
