@@ -200,6 +200,11 @@ class Allocator:
             # Never let NaN reach a thruster: neutral, and every axis undelivered.
             return AllocationResult(np.zeros(self.n), np.zeros(6), 0.0, np.ones(6, dtype=bool))
         low_axes = self._low
+        has_low = False
+        for i in low_axes:
+            if tl[i] != 0.0:
+                has_low = True
+                break
         f = self._pinv_high(tl)  # T⁺τ₀: τ with the level-1 axes zeroed
         lo_lim, hi_lim, block_of = self._lo, self._hi, self._block_of_thruster
         uniform = self._uniform_limits
@@ -225,7 +230,7 @@ class Allocator:
                         scales[b] = s_new
                         redistributed.append(b)
             s = min(scales)
-        if low_axes and (redistributed or any(tl[i] != 0.0 for i in low_axes)):
+        if low_axes and (redistributed or has_low):
             if redistributed:
                 low = [0.0] * 6
                 for i in low_axes:
@@ -349,13 +354,24 @@ def _sparse_pinv(rows: list[list[float]], axes: list[int]) -> Callable[[list[flo
 
     The skipped terms are all ±0.0 (finite τ), and adding ±0.0 changes a partial sum only in the
     sign of a zero; so a non-zero sum is exactly the full one, and a zero sum is recomputed in
-    full to get its sign. Generated once per allocator (the constants written as literals:
-    ``repr`` of a float reads back exactly).
+    full to get its sign (or is +0.0 outright when one of the skipped terms is +0.0). Generated
+    once per allocator (the constants written as literals: ``repr`` of a float reads back
+    exactly).
     """
     body = ["def _pinv_sparse(t):", "    t0, t1, t2, t3, t4, t5 = t"]
     for i, r in enumerate(rows):
         terms = [f"({r[j]!r}) * t{j}" for j in range(6) if j in axes and r[j] != 0.0]
-        full = " + ".join(f"({r[j]!r}) * {f't{j}' if j in axes else '0.0'}" for j in range(6))
+        # A zero sum (round to nearest) is −0.0 only when every term is −0.0: with a +0.0 term
+        # (a T⁺ entry ≥ +0 times an axis' 0.0) a zero row is +0.0, known now.
+        plus_zero = any(j not in axes and math.copysign(1.0, r[j] * 0.0) > 0.0 for j in range(6))
+        full = (
+            "0.0"
+            if plus_zero
+            else " + ".join(f"({r[j]!r}) * {f't{j}' if j in axes else '0.0'}" for j in range(6))
+        )
+        if not terms and plus_zero:
+            body.append(f"    f{i} = 0.0")
+            continue
         body.append(f"    f{i} = {' + '.join(terms) if terms else '0.0'}")
         body.append(f"    if not f{i}:")
         body.append(f"        f{i} = {full}")

@@ -21,13 +21,15 @@ from autopilot.config import AXES, VehicleConfig
 from autopilot.control import make_controller
 from autopilot.estimation import Estimator, StateEstimate
 from autopilot.guidance import Reference
-from autopilot.kinematics import J_transpose_apply, wrap_pi
+from autopilot.kinematics import J_transpose_apply
 from autopilot.thrusters import ThrustCurve
 from firmware_bridge.messages import ImuSample, PositionSample, PressureSample
 
 MAX_STEP_S = 0.5
 """A longer time between two samples is a gap: the estimator restarts (its ``max_dt_s``)."""
 ATTITUDE_AXES = (3, 4, 5)
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,16 +192,23 @@ class ControlCore:
         controlling = any(self._held)
         if ref is not None and controlling:
             eta = est.eta.tolist()
-            eta_d = ref.eta_d.tolist()
-            eta_dot = est.eta_dot.tolist()
-            e_l = [a - b for a, b in zip(eta_d, eta, strict=True)]
-            e_l[3] = wrap_pi(e_l[3])
-            e_l[4] = wrap_pi(e_l[4])
-            e_l[5] = wrap_pi(e_l[5])
+            x, y, z, phi, theta, psi = eta
+            xd, yd, zd, phid, thetad, psid = ref.eta_d.tolist()
+            # η_d − η, the angles wrapped (wrap_pi written out: (a + π) mod 2π − π)
+            e_l = [
+                xd - x,
+                yd - y,
+                zd - z,
+                (phid - phi + _PI) % _TWO_PI - _PI,
+                (thetad - theta + _PI) % _TWO_PI - _PI,
+                (psid - psi + _PI) % _TWO_PI - _PI,
+            ]
             e = np.array(e_l)
             update_lists = getattr(self.controller, "update_lists", None)
             if update_lists is not None:
-                ed_l = [a - b for a, b in zip(ref.eta_d_dot.tolist(), eta_dot, strict=True)]
+                v0, v1, v2, v3, v4, v5 = est.eta_dot.tolist()
+                w0, w1, w2, w3, w4, w5 = ref.eta_d_dot.tolist()
+                ed_l = [w0 - v0, w1 - v1, w2 - v2, w3 - v3, w4 - v4, w5 - v5]
                 tau_l = update_lists(e_l, ed_l, eta, dt_s, self._saturated_flags)
                 tau_eta = np.array(tau_l)
             else:

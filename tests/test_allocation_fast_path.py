@@ -10,7 +10,7 @@ import random
 import numpy as np
 import pytest
 
-from autopilot.allocation import AllocationResult, Allocator, health_scaled
+from autopilot.allocation import AllocationResult, Allocator, _sparse_pinv, health_scaled
 from autopilot.config import load_vehicle
 
 
@@ -143,3 +143,20 @@ def test_sparse_rows_keep_the_sign_of_a_zero_sum() -> None:
         low = [x if a.priority[j] else 0.0 for j, x in enumerate(tau)]
         assert _signs(a._pinv_high(tau)) == _signs(a._pinv(high))
         assert _signs(a._pinv_low(tau)) == _signs(a._pinv(low))
+
+
+def test_generated_rows_equal_the_full_sums_on_random_rows_with_zeros() -> None:
+    rng = random.Random(3)
+    for _ in range(1000):
+        rows = [
+            [rng.choice([0.0, -0.0, rng.gauss(0.0, 1.0), -abs(rng.gauss(0.0, 1.0))]) for _ in range(6)]
+            for _ in range(rng.randint(1, 8))
+        ]
+        axes = sorted(rng.sample(range(6), rng.randint(0, 6)))
+        fn = _sparse_pinv(rows, axes)
+        for _ in range(10):
+            t = [rng.choice([0.0, -0.0, rng.gauss(0.0, 1.0)]) for _ in range(6)]
+            x0, x1, x2, x3, x4, x5 = (t[j] if j in axes else 0.0 for j in range(6))
+            want = [r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + r[4] * x4 + r[5] * x5 for r in rows]
+            got = fn(t)
+            assert _bits(np.array(got)) == _bits(np.array(want)), (rows, axes, t)
