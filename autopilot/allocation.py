@@ -209,8 +209,8 @@ class Allocator:
         lo_lim, hi_lim, block_of = self._lo, self._hi, self._block_of_thruster
         uniform = self._uniform_limits
         s = 1.0
+        scales = [1.0] * len(self.blocks)
         if uniform is None or min(f) < uniform[0] or max(f) > uniform[1]:
-            scales = [1.0] * len(self.blocks)
             for fi, lo, hi, b in zip(f, lo_lim, hi_lim, block_of, strict=True):
                 if fi > hi:
                     scales[b] = min(scales[b], hi / fi)
