@@ -221,7 +221,8 @@ class ControlCore:
             tau_eta = self._zeros6
             tau_body = [0.0] * 6
         if tau_pilot_body is not None:
-            tau_body = [a + b for a, b in zip(tau_body, tau_pilot_body.tolist(), strict=True)]
+            pilot = np.asarray(tau_pilot_body, dtype=float).tolist()
+            tau_body = [a + b for a, b in zip(tau_body, pilot, strict=True)]
         alloc = self.allocator.allocate_list(tau_body)  # a non-finite τ comes back as zero thrust
         self._saturated = alloc.saturated
         self._saturated_flags = alloc.saturated.tolist()

@@ -91,7 +91,11 @@ class ThrustCurve:
         return 0.0
 
     def pwm_one(self, thrust_n: float) -> float:
-        """:meth:`pwm_us` of one thrust value, in plain floats (the control step's path)."""
+        """:meth:`pwm_us` of one thrust value, in plain floats.
+
+        ``ControlCore.thrust_to_pwm`` (the control step) has this written out in its loop, the
+        same operations in the same order: a change here is a change there.
+        """
         if thrust_n > 0.0:
             x = min(thrust_n / self.f_max_n, 1.0) ** self._inv_exponent
             return min(self.neutral_us + self.deadband_us + x * self._span_fwd_us, self.max_us)
