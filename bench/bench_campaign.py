@@ -13,6 +13,7 @@ run (with fewer than 100 repeats a p99 is the max), with the load average beside
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import statistics
 import tempfile
@@ -51,8 +52,14 @@ def main() -> None:
     from distributed import LocalCluster
 
     results: dict[str, list[float]] = {"local pool": [], "dask LocalCluster": []}
+    # silence_logs: the workers' heartbeat to a scheduler that is shutting down is logged with a
+    # traceback by distributed itself at teardown; it is noise, not a failure of the campaign
     with LocalCluster(
-        n_workers=a.workers, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=a.workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
     ) as cluster:
         for rep in range(a.repeats + 1):  # the first round warms both up
             for name in results:
