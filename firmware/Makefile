@@ -38,14 +38,14 @@ $(BUILD)/host/rovfw-host: $(CORE) $(CORE_H) ports/host/main.c $(MAVSTAMP)
 	$(CC) $(STRICT) -O2 $(INC) -o $@ ports/host/main.c $(CORE) -lm
 
 fuzz: $(BUILD)/fuzz/rovfw-fuzz
-$(BUILD)/fuzz/rovfw-fuzz: $(CORE) $(CORE_H) tools/fuzz_parser.c $(MAVSTAMP)
+$(BUILD)/fuzz/rovfw-fuzz: $(CORE) $(CORE_H) tools/fuzz_parser.c tools/host_config.h $(MAVSTAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
 		-fno-omit-frame-pointer -DROVFW_TABLE_IN_FLASH $(INC) -o $@ tools/fuzz_parser.c $(CORE) -lm
 
 # rovfw_poll (the embedded pace) on a simulated board (tests/test_firmware_c.py)
 poll: $(BUILD)/poll/poll-host
-$(BUILD)/poll/poll-host: $(CORE) $(CORE_H) tools/poll_host.c $(MAVSTAMP)
+$(BUILD)/poll/poll-host: $(CORE) $(CORE_H) tools/poll_host.c tools/host_config.h $(MAVSTAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all $(INC) \
 		-o $@ tools/poll_host.c $(CORE) -lm

@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "host_config.h"
 #include "rovfw.h"
 
 #define MAX_RX 65536u
@@ -117,15 +118,7 @@ int main(int argc, char **argv)
         }
     }
     fclose(f);
-    memset(&cfg, 0, sizeof cfg);
-    cfg.system_id = 1u;
-    cfg.output_count = 6u;
-    cfg.min_us = 1100u;
-    cfg.neutral_us = 1500u;
-    cfg.max_us = 1900u;
-    cfg.watchdog_ms = 500u;
-    cfg.heartbeat_timeout_ms = ROVFW_HEARTBEAT_TIMEOUT_MS;
-    cfg.sample_period_ms = 50u;
+    host_config(&cfg);
     if (rovfw_init(&fw, &cfg) != 0) {
         return 2;
     }
