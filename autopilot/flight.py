@@ -185,7 +185,6 @@ def fly_lockstep(
     ground: GroundSink | None = None,
     on_step: Sequence[StepHook] = (),
     on_period: PeriodHook | None = None,
-    truth: PerformanceRecorder | None = None,
 ) -> Lockstep:
     """The lockstep loop itself: at most ``periods`` sample periods of ``sim`` flown by ``vehicle``.
 
@@ -194,8 +193,7 @@ def fly_lockstep(
     says so. ``link_faults`` is the tether (``sitl.linkfaults``) between the emulated firmware
     and its stream. ``ground`` attaches the service's :class:`GroundStation` as the service
     composes it (every firmware frame noted, ``after_step`` after every command, polled every
-    period) and receives what it sends. ``truth`` records the indices against the plant's true
-    η at the steps the vehicle's own recorder records.
+    period) and receives what it sends.
     """
     config = vehicle.config
     plant = sim.cfg
@@ -226,12 +224,9 @@ def fly_lockstep(
         for msg in top.receive(emu.sample(), now):
             if gs is not None:
                 gs.note_firmware(msg, now)
-            recorded_s = vehicle.recorder.t_last_s
             result = vehicle.on_firmware_message(msg)
             if result is None:
                 continue
-            if truth is not None and vehicle.recorder.t_last_s != recorded_s and result.reference is not None:
-                _record_truth(truth, vehicle.recorder.t_last_s, result, sim.truth.eta)
             # what the service's FirmwarePump does after each step
             if not vehicle.armed and vehicle.core.estimator.calibrated:
                 start(vehicle, now)
@@ -303,11 +298,11 @@ def fly_scenario(
         link_faults = LinkFaults.from_options(
             seed=seed, events=sc.link_faults, system_id=config.autopilot.system_id
         )
-    hooks = list(on_step)
+    truth_rec = TruthRecorder(vehicle, sc.settle_band)
+    hooks: list[StepHook] = [truth_rec, *on_step]
     rec = TraceRecorder(lambda: vehicle) if trace else None
     if rec is not None:
         hooks.insert(0, lambda _flight, r, _now: rec(r))
-    truth_rec = PerformanceRecorder(("z", "yaw"), sc.settle_band or {"z": 0.02, "yaw": 0.035})
     fly_lockstep(
         vehicle,
         sim,
@@ -318,7 +313,6 @@ def fly_scenario(
         ground=ground,
         on_step=hooks,
         on_period=on_period,
-        truth=truth_rec,
     )
     completed = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
     return FlightResult(
@@ -329,14 +323,24 @@ def fly_scenario(
         completed=completed or vehicle.mission_finished,
         sim_s=vehicle.mission_time_s,
         trace=None if rec is None else rec.trace,
-        true_axes=truth_rec.result(),
+        true_axes=truth_rec.recorder.result(),
     )
 
 
-def _record_truth(recorder: PerformanceRecorder, t_s: float | None, r: StepResult, eta: np.ndarray) -> None:
-    """One step's error against the true η: depth e_z = z_d − z, yaw wrapped."""
-    if t_s is None or r.reference is None:
-        return
-    eta_d = r.reference.eta_d
-    e = {"z": float(eta_d[2] - eta[2]), "yaw": wrap_pi(float(eta_d[5] - eta[5]))}
-    recorder.add(t_s, e, {"z": float(r.tau_eta[2]), "yaw": float(r.tau_eta[5])})
+class TruthRecorder:
+    """A step hook: the vehicle's own indices, against the plant's true η instead of its
+    estimate, at the steps the vehicle's recorder records (depth e_z = z_d − z, yaw wrapped)."""
+
+    def __init__(self, vehicle: Vehicle, settle_band: dict[str, float]) -> None:
+        self.recorder = PerformanceRecorder(("z", "yaw"), settle_band)
+        self._vehicle = vehicle
+        self._seen_s: float | None = None
+
+    def __call__(self, flight: Lockstep, r: StepResult, _now: float) -> None:
+        t_s = self._vehicle.recorder.t_last_s
+        if t_s is None or t_s == self._seen_s or r.reference is None:
+            return
+        self._seen_s = t_s
+        eta, eta_d = flight.sim.truth.eta, r.reference.eta_d
+        e = {"z": float(eta_d[2] - eta[2]), "yaw": wrap_pi(float(eta_d[5] - eta[5]))}
+        self.recorder.add(t_s, e, {"z": float(r.tau_eta[2]), "yaw": float(r.tau_eta[5])})
