@@ -11,37 +11,17 @@ take).
 
 from __future__ import annotations
 
-import asyncio
 import math
-import re
-import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
 from autopilot.config import ConfigError, load_vehicle
-from autopilot.core import StepResult
-from autopilot.service import FirmwarePump, FlightOptions
-from autopilot.vehicle import Vehicle, waypoints_to_items
 from firmware_bridge.budget import link_budget
-from firmware_bridge.transport import open_pty_pair, stream_from_fd
 from sitl import cli as sitl_cli
+from tests.link_rate_helpers import BAUD, fly_paced, vehicle_file
 
-ROOT = Path(__file__).resolve().parent.parent
-BAUD = 115200
 COPIES_2_MAX_HZ = math.floor(link_budget(1.0, BAUD)["max_rate_hz"])  # 93 Hz
-TIMEOUT_S = 30.0
-
-
-def vehicle_file(tmp_path: Path, rate_hz: float, copies: int) -> Path:
-    doc = yaml.safe_load((ROOT / "configs" / "leonard.yaml").read_text(encoding="utf-8"))
-    doc["autopilot"]["sample_rate_hz"] = rate_hz
-    doc["plant"]["sensors"]["rate_hz"] = rate_hz
-    doc["autopilot"]["firmware"]["copies"] = copies
-    path = tmp_path / f"leonard_{rate_hz:g}hz_{copies}.yaml"
-    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
-    return path
 
 
 def test_the_budget_ceilings() -> None:
@@ -79,56 +59,6 @@ def test_the_service_refuses_a_link_override_above_the_rate(
     rc = main(["run", "--config", str(path), "--link", "serial:/nonexistent/tty:57600", "--no-tlog"])
     assert rc == 2
     assert "57600 baud" in capsys.readouterr().err
-
-
-async def fly_paced(path: Path, duration_s: float) -> tuple[dict[str, int], FirmwarePump]:
-    """The SITL (realtime, UART-paced at 115200 baud) against the service's pump, armed in
-    flying a mission, for ``duration_s`` of plant time; every sample the SITL sent is read."""
-    config = load_vehicle(path)
-    vehicle = Vehicle(config, mission=waypoints_to_items([(0.2, 0.0, 60.0)]))
-    master, slave = open_pty_pair()
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "sitl", "--link", f"serial:{slave}:{BAUD}", "--vehicle", str(path),
-        "--pace", "realtime", "--uart-pacing", "--duration-s", repr(duration_s),
-        stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE,
-    )  # fmt: skip
-    stream = await stream_from_fd(master)
-    last_ms = {"t": -1}
-    seen = asyncio.Event()
-    want: dict[str, int] = {}
-
-    def on_step(r: StepResult) -> None:
-        last_ms["t"] = round(r.time_s * 1000.0)
-        last_ms["armed"] = last_ms.get("armed", 0) + vehicle.armed
-        if want and last_ms["t"] >= want["last_ms"]:
-            seen.set()
-
-    pump = FirmwarePump(vehicle, stream, options=FlightOptions(auto_arm=True), on_step=on_step)
-
-    async def until_the_sitl_is_done() -> None:
-        assert proc.stderr is not None
-        err = (await proc.stderr.read()).decode()
-        await proc.wait()
-        m = re.search(r"duration: (\d+) samples.*?(\d+) commands.*?(\d+) samples unanswered", err)
-        assert m, err
-        want.update(sent=int(m[1]), commands=int(m[2]), unanswered=int(m[3]))
-        want["overruns"] = int(re.search(r"(\d+) UART overruns", err)[1])  # type: ignore[index]
-        want["nobody_read"] = int(m2[1]) if (m2 := re.search(r"(\d+) samples nobody read", err)) else 0
-        period_s = 1.0 / config.plant.sensors.rate_hz
-        want["last_ms"] = round((want["sent"] - 1) * period_s * 1000.0)
-        if last_ms["t"] < want["last_ms"]:
-            await seen.wait()  # the last sample's bytes are still in the pty
-        want["armed_steps"] = last_ms.get("armed", 0)
-        pump.done.set()
-
-    try:
-        await asyncio.wait_for(asyncio.gather(pump.run(), until_the_sitl_is_done()), TIMEOUT_S)
-    finally:
-        await stream.close()
-        if proc.returncode is None:
-            proc.kill()
-            await proc.wait()
-    return want, pump
 
 
 @pytest.mark.parametrize(
