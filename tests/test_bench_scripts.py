@@ -23,7 +23,8 @@ CASES = [
     ("bench_plant.py", ["--samples", "20", "--repeats", "1"], "p99"),
     ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "real-time factor"),
     ("bench_latency.py", ["--samples", "20", "--rate-hz", "100", "--rate-hz", "0"], "ratio p50"),
-    ("bench_memory.py", ["--runs", "1", "--serve-s", "1"], "SITL process peak"),
+    ("bench_memory.py", ["--runs", "1", "--serve-s", "1", "--hour-s", "5", "--warmup-s", "2"], "growth over"),
+    ("bench_link_rate.py", ["--seconds", "1", "--scenario-s", "2"], "true depth RMSE"),
     ("bench_campaign.py", ["--n", "1", "--repeats", "1"], "runs/min median"),
     ("fuzz_links.py", ["--frames", "400", "--chunk", "100"], "no exception, no refused state change"),
 ]
