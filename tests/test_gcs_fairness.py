@@ -63,14 +63,43 @@ async def received(client: UdpClient, kind: str, n: int, timeout_s: float = 5.0)
     return got
 
 
-async def flood(port: int, frames_each: int, key: bytes | None) -> list[UdpClient]:
+def rx_bytes(hub: GcsHub) -> int:
+    return sum(link.stats.rx_bytes for link in hub.links)
+
+
+async def read_by(hub: GcsHub, n_bytes: int, timeout_s: float = 10.0) -> None:
+    """Wait until the hub's links have read ``n_bytes`` in all (an event, not a sleep): what the
+    kernel holds for the hub's socket stays small, so it never overflows, however loaded the
+    machine is, and every frame sent is one the hub saw."""
+    deadline = time.monotonic() + timeout_s
+    while rx_bytes(hub) < n_bytes:
+        assert time.monotonic() < deadline, f"the hub read {rx_bytes(hub)} of {n_bytes} bytes"
+        await asyncio.sleep(0.001)
+
+
+async def send_all(hub: GcsHub, client: UdpClient, frames: list[bytes], chunk: int = 50) -> None:
+    """``frames`` from ``client`` to the hub, ``chunk`` at a time, each chunk read by the hub before
+    the next is sent: a backlog in the hub's queues, never in the kernel's buffer."""
+    target = rx_bytes(hub)
+    for i in range(0, len(frames), chunk):
+        for frame in frames[i : i + chunk]:
+            client.send(frame, port_of(hub))
+            target += len(frame)
+        await read_by(hub, target)
+
+
+async def flood(hub: GcsHub, frames_each: int, key: bytes | None) -> list[UdpClient]:
     strangers = [await UdpClient.open() for _ in range(STRANGERS)]
+    port = port_of(hub)
     for _ in range(frames_each):
+        target = rx_bytes(hub)
         for j, s in enumerate(strangers):
-            s.send(gcs_heartbeat().pack(encoder(key, sysid=1 + j)), port)
-        # let the hub read (asyncio takes one datagram per wake-up): a flood of ~20k frames/s,
-        # not a kernel socket-buffer overflow (about 256 small datagrams fit)
-        await asyncio.sleep(0.002)
+            frame = gcs_heartbeat().pack(encoder(key, sysid=1 + j))
+            s.send(frame, port)
+            target += len(frame)
+        # one round of 64 datagrams at a time, each round read before the next (about 256 small
+        # datagrams fit in the kernel's buffer): a flood the hub reads, not a buffer overflow
+        await read_by(hub, target)
     return strangers
 
 
@@ -87,17 +116,15 @@ async def test_a_signed_station_keeps_its_place_under_a_64_port_flood(hubs: list
     hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], signing=policy)
     owner, codec = await UdpClient.open(), encoder(KEY)
     await owner_heard(hub, owner, codec)
-    strangers = await flood(port_of(hub), 20, None) + await flood(port_of(hub), 5, WRONG)
-    await asyncio.sleep(0.2)  # the hub drains its socket (no event to wait on for "nothing more")
+    strangers = await flood(hub, 20, None) + await flood(hub, 5, WRONG)
     link = hub.links[0]
     stats = link.stats
     assert stats.evicted >= 2 * STRANGERS - _UDP_MAX_ADDRESSES
     assert len(link.channels()) <= _UDP_MAX_ADDRESSES + 1
     print(f"flood: {stats.signing_drops}, evicted {stats.evicted}")
-    # every frame that reached the hub is counted; on a loaded machine the kernel drops some first
-    # (measured: all 1,280 + 320 alone, 960 + 320 inside the full suite)
-    assert stats.signing_drops["unsigned"] >= 0.5 * 20 * STRANGERS
-    assert stats.signing_drops["bad_signature"] >= 0.5 * 5 * STRANGERS
+    # every frame of the flood reached the hub (read_by), and every one is counted
+    assert stats.signing_drops["unsigned"] == 20 * STRANGERS
+    assert stats.signing_drops["bad_signature"] == 5 * STRANGERS
     for _ in range(5):
         hub.send([Send(vehicle_heartbeat())])
     assert await received(owner, "HEARTBEAT", 5) == 5  # still a peer: broadcasts reach it
@@ -110,16 +137,14 @@ async def test_an_allow_listed_station_keeps_its_place_without_signing(hubs: lis
     hub = await open_hub(hubs, ["udpin:127.0.0.1:0"], trusted_sysids=frozenset({255}))
     owner, codec = await UdpClient.open(), encoder(None)
     await owner_heard(hub, owner, codec)
-    strangers = await flood(port_of(hub), 5, None)
-    await asyncio.sleep(0.2)
+    strangers = await flood(hub, 5, None)
     hub.send([Send(vehicle_heartbeat())])
     assert await received(owner, "HEARTBEAT", 1) == 1
     # without a list, the same flood pushes the station out (the issue's "telemetry denial")
     hub2 = await open_hub(hubs, ["udpin:127.0.0.1:0"])
     owner2 = await UdpClient.open()
     await owner_heard(hub2, owner2, codec)
-    await flood(port_of(hub2), 5, None)
-    await asyncio.sleep(0.2)
+    await flood(hub2, 5, None)
     hub2.send([Send(vehicle_heartbeat())])
     assert await received(owner2, "HEARTBEAT", 1, timeout_s=1.0) == 0
     for s in strangers:
@@ -132,16 +157,12 @@ async def test_trusted_frames_are_read_before_a_backlog_of_strangers(hubs: list[
     owner, codec = await UdpClient.open(), encoder(None)
     await owner_heard(hub, owner, codec)
     stranger = await UdpClient.open()
-    for i in range(600):
-        stranger.send(gcs_heartbeat().pack(encoder(None, sysid=7)), port_of(hub))
-        if i % 50 == 0:
-            await asyncio.sleep(0.002)  # (a backlog in the hub, not in the kernel's buffer)
+    await send_all(hub, stranger, [gcs_heartbeat().pack(encoder(None, sysid=7)) for _ in range(600)])
     arm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-    owner.send(arm.pack(codec), port_of(hub))
-    await asyncio.sleep(0.2)  # everything is in the hub's queues, unread
+    await send_all(hub, owner, [arm.pack(codec)])  # everything is in the hub's queues, unread
     msg, src = await hub.recv()
     assert src == (255, 190) and msg.get_type() == "COMMAND_LONG"
-    assert hub.rx_dropped >= 600 - 512  # the strangers' share is bounded
+    assert hub.rx_dropped == 600 - 512  # the strangers' share is bounded
 
 
 async def test_a_flooding_station_with_the_key_delays_another_by_one_message(hubs: list[GcsHub]) -> None:
@@ -150,16 +171,19 @@ async def test_a_flooding_station_with_the_key_delays_another_by_one_message(hub
     owner, codec = await UdpClient.open(), encoder(KEY)
     await owner_heard(hub, owner, codec)
     runaway, rcodec = await UdpClient.open(), encoder(KEY, sysid=250)
+    target = rx_bytes(hub)
     for i in range(1500):  # PARAM_SETs from a station that has the key
-        msg = mavlink.MAVLink_param_set_message(1, 1, b"RAC_Z_GAMMA", 400.0, 9)
-        runaway.send(msg.pack(rcodec), port_of(hub))
-        if i % 50 == 0:
-            await asyncio.sleep(0.002)
-    owner.send(mavlink.MAVLink_param_request_read_message(1, 1, b"FS_GCS_TOUT", -1).pack(codec), port_of(hub))
-    await asyncio.sleep(0.2)  # everything is in the hub's queues, unread
+        frame = mavlink.MAVLink_param_set_message(1, 1, b"RAC_Z_GAMMA", 400.0, 9).pack(rcodec)
+        runaway.send(frame, port_of(hub))
+        target += len(frame)
+        if i % 50 == 49:
+            await read_by(hub, target)  # the kernel's buffer never overflows: the hub sees all 1500
+    request = mavlink.MAVLink_param_request_read_message(1, 1, b"FS_GCS_TOUT", -1).pack(codec)
+    owner.send(request, port_of(hub))
+    await read_by(hub, target + len(request))  # everything is in the hub's queues, unread
     first = [await hub.recv() for _ in range(2)]
     assert ((255, 190), "PARAM_REQUEST_READ") in [(src, m.get_type()) for m, src in first]
-    assert hub.rx_dropped >= 1500 - 1024  # one channel's backlog is bounded too
+    assert hub.rx_dropped == 1500 - 1024  # one channel's backlog is bounded too
 
 
 async def test_setup_signing_rotates_the_key_only_from_an_authenticated_station(
