@@ -34,6 +34,13 @@ _V = load_vehicle("leonard")
 PARAM_COUNT = len(build_param_table(_V.autopilot, _V.thrusters))
 
 
+def drain(conn: mavutil.mavfile) -> None:
+    """Read what the listener's socket holds: it reads nothing while MAVProxy loads a mission, and
+    a full kernel buffer would drop the datagram that a wait after this is for."""
+    while conn.recv_match(blocking=False) is not None:
+        pass
+
+
 def wait_param(conn: mavutil.mavfile, name: str, value: float, timeout_s: float) -> bool:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -91,6 +98,7 @@ def test_mavproxy_flies_a_mission_and_keeps_a_gain(tmp_path: Path) -> None:
         mp.send(f"wp load {MISSION}")
         mp.wait_for("Sent all 7 waypoints")  # the file's home line at 0, then six items
         mp.wait_for("TYPE_MISSION: ACCEPTED")
+        drain(listener)
         mp.send("param set RAC_Z_GAMMA 450")
         # the vehicle echoes the new value to every ground station (the list streamed earlier too)
         assert wait_param(listener, "RAC_Z_GAMMA", 450.0, 20)
