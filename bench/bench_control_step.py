@@ -16,7 +16,12 @@ the current code, on the same frames; the two take turns every ``--chunk`` steps
 the same load. ``--baseline none`` measures the current code only. Also prints the load average
 and the peak memory (max RSS) of the children.
 
+The old code runs as it ran then, with pymavlink's pure-Python CRC (its child cannot import
+fastcrc); ``--old-crc installed`` gives it whatever the environment has, which separates what the
+code change bought from what the ``fast`` extra buys. Each row prints the CRC its child used.
+
     python bench/bench_control_step.py [--steps 3000] [--repeats 5] [--chunk 500] [--baseline REV|none]
+                                       [--old-crc python|installed]
 """
 
 from __future__ import annotations
@@ -140,7 +145,15 @@ class Stepper:
             "controller": self.vehicle.core.controller_name,
             "autopilot": str(Path(autopilot.__file__).resolve().parent.parent),
             "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "crc": crc_backend(),
         }
+
+
+def crc_backend() -> str:
+    """Which CRC-16/MCRF4XX pymavlink's codec computes frames with in this process."""
+    from pymavlink.dialects.v20 import common
+
+    return "fastcrc" if common.mcrf4xx is not None else "python"
 
 
 def serve(frames_file: Path) -> None:
@@ -169,10 +182,11 @@ def extract(rev: str, into: Path) -> Path:
 class Child:
     """This script serving ``Stepper`` chunks against the tree at ``tree`` (``PYTHONPATH``)."""
 
-    def __init__(self, tree: Path, frames_file: Path) -> None:
+    def __init__(self, tree: Path, frames_file: Path, python_crc: bool = False) -> None:
         env = dict(os.environ, PYTHONPATH=str(tree))
+        crc = ["--python-crc"] if python_crc else []
         self.proc = subprocess.Popen(
-            [sys.executable, __file__, "--child", str(frames_file)],
+            [sys.executable, __file__, "--child", str(frames_file), *crc],
             env=env,
             cwd=str(tree),
             stdin=subprocess.PIPE,
@@ -206,7 +220,7 @@ def stats(xs: list[float]) -> tuple[float, float, float]:
     return statistics.median(xs), q[98], max(xs)
 
 
-def run(steps: int, repeats: int, baseline: str, chunk: int) -> None:
+def run(steps: int, repeats: int, baseline: str, chunk: int, old_crc: str = "python") -> None:
     load0 = os.getloadavg()
     la = f"{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}"
     print(f"load average (1, 5, 15 min) at start: {la} on {os.cpu_count()} cores")
@@ -227,7 +241,10 @@ def run(steps: int, repeats: int, baseline: str, chunk: int) -> None:
         for rep in range(repeats):
             # one process per code and run; they take turns chunk by chunk, so that both see
             # the same load (this machine's speed drifts by tens of % within seconds)
-            children = {name: Child(tree, frames_file) for name, tree in trees.items()}
+            children = {
+                name: Child(tree, frames_file, python_crc=name == "old" and old_crc == "python")
+                for name, tree in trees.items()
+            }
             run_cpu: dict[str, list[float]] = {k: [] for k in trees}
             run_wall: dict[str, list[float]] = {k: [] for k in trees}
             for _ in range(0, steps, chunk):
@@ -262,7 +279,7 @@ def run(steps: int, repeats: int, baseline: str, chunk: int) -> None:
         rss = max(float(r["max_rss_mb"]) for r in summaries[name])  # type: ignore[arg-type]
         print(
             f"{name:4s} | {c[0]:7.1f} µs | {c[1]:5.1f} µs | {w[0]:8.1f} µs | {w[1]:5.1f} µs | {rss:.1f} MB"
-            f"   (all {len(cpu[name])} steps)"
+            f"   (all {len(cpu[name])} steps, CRC {summaries[name][0]['crc']})"
         )
     print("target: thread-CPU p99 ≤ 50 µs")
     print(f"load average (1, 5, 15 min) at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
@@ -274,10 +291,19 @@ if __name__ == "__main__":
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--baseline", default=DEFAULT_BASELINE, help="git revision of the old code, or none")
     ap.add_argument("--chunk", type=int, default=500, help="steps per turn of each code")
+    ap.add_argument(
+        "--old-crc",
+        choices=("python", "installed"),
+        default="python",
+        help="the old code's CRC: pymavlink's pure-Python one, as it ran then (default), or as installed",
+    )
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--python-crc", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child is not None:
         sys.path.remove(str(Path(__file__).resolve().parent))  # import only the tree under test
+        if a.python_crc:
+            sys.modules["fastcrc"] = None  # type: ignore[assignment]  # pymavlink falls back
         serve(a.child)
     else:
-        run(a.steps, a.repeats, a.baseline, max(1, min(a.chunk, a.steps)))
+        run(a.steps, a.repeats, a.baseline, max(1, min(a.chunk, a.steps)), a.old_crc)

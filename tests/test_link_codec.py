@@ -329,3 +329,19 @@ def test_firmware_side_health_tracks_command_stamps() -> None:
     for k in [0, 1, 2, 5, 6]:
         fw.receive(top.encode_command(ThrusterCommand(k * 50, (1500,) * 6)), 0.0)
     assert fw.health.samples == 5 and fw.health.gaps == 2
+
+
+@given(st.binary(min_size=0, max_size=300), st.integers(0, 0xFFFF))
+@settings(max_examples=300, deadline=None)
+def test_the_fast_crc_of_the_fast_extra_gives_the_same_bytes(data: bytes, seed: int) -> None:
+    """With fastcrc installed (the ``fast`` extra) pymavlink frames through its compiled
+    CRC-16/MCRF4XX, else byte by byte in Python: the same checksum, so the same frames on the
+    wire either way, from any starting value (a frame's CRC runs over header, payload and the
+    message's CRC_EXTRA in steps)."""
+    pytest.importorskip("fastcrc")
+    slow, fast = mavlink._x25crc_slow(), mavlink._x25crc_fast()
+    slow.crc = fast.crc = seed
+    slow.accumulate(data)
+    fast.accumulate(data)
+    assert fast.crc == slow.crc
+    assert mavlink.mcrf4xx is not None  # the test extra installs it: the codec uses it
