@@ -159,6 +159,10 @@ class MavlinkFramer:
     candidate costs one byte and the scan resumes right after its start byte, so a damaged or
     truncated frame never hides the good frame that follows it. MAVLink 1 frames are not part of
     the contract and count as dropped bytes.
+
+    A frame byte for byte equal to the last one decoded of its message id (the second copy of a
+    link with ``copies: 2``: same sequence number, same CRC) is not decoded again: the message
+    decoded from the first is returned a second time, and the caller counts it a repeat.
     """
 
     def __init__(self, health: LinkHealth) -> None:
@@ -167,6 +171,7 @@ class MavlinkFramer:
         self._mav.robust_parsing = True
         self._buf = bytearray()
         self._resyncing = False
+        self._last: dict[int, tuple[bytes, mavlink.MAVLink_message]] = {}
 
     def feed(self, data: bytes) -> list[mavlink.MAVLink_message]:
         buf = self._buf
@@ -196,15 +201,22 @@ class MavlinkFramer:
             flen = _HEADER_LEN + plen + 2 + (_SIGNATURE_LEN if incompat & _IFLAG_SIGNED else 0)
             if n - i < flen:
                 break  # wait for the rest of the frame
-            try:
-                msg = self._mav.decode(buf[i : i + flen])
-            except mavlink.MAVError:
-                if not self._resyncing:
-                    self.health.crc_errors += 1
-                    self._resyncing = True
-                i += 1
-                dropped += 1
-                continue
+            raw = buf[i : i + flen]
+            frame = bytes(raw)
+            last = self._last.get(msg_id)
+            if last is not None and last[0] == frame:
+                msg = last[1]  # an exact copy of a frame whose CRC was checked: same message
+            else:
+                try:
+                    msg = self._mav.decode(raw)
+                except mavlink.MAVError:
+                    if not self._resyncing:
+                        self.health.crc_errors += 1
+                        self._resyncing = True
+                    i += 1
+                    dropped += 1
+                    continue
+                self._last[msg_id] = (frame, msg)
             self._resyncing = False
             i += flen
             out.append(msg)
@@ -307,7 +319,7 @@ class TopsideLink:
         self._hb_cls = mavlink.MAVLink_heartbeat_message
         self.on_frame: Callable[[bytes], None] | None = None
         """Called with every whole frame in (CRC checked) and out: a .tlog of the firmware link."""
-        self._last_sample_frame: dict[int, bytes] = {}
+        self._last_sample: dict[int, mavlink.MAVLink_message] = {}
 
     def receive(self, data: bytes, now_s: float) -> list[TopsideInbound]:
         """Decode one read's worth of bytes; partial frames wait for the next read."""
@@ -327,11 +339,11 @@ class TopsideLink:
             h.last_seen_s = now_s
             msg_id = m.get_msgId()
             if msg_id in _SAMPLE_FRAMES:
-                buf = bytes(m.get_msgbuf())
-                if buf == self._last_sample_frame.get(msg_id):
+                # the framer hands back the same message for a byte-identical frame
+                if m is self._last_sample.get(msg_id):
                     h.repeats += 1  # a copy of the frame just decoded (the firmware sends two)
                     continue
-                self._last_sample_frame[msg_id] = buf
+                self._last_sample[msg_id] = m
             decoded = self._decode(m)
             if decoded is not None:
                 out.append(decoded)

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.config import PwmRange
-from firmware_bridge.link import G0_M_S2, FirmwareLink, LinkHealth, TopsideLink
+from firmware_bridge.link import G0_M_S2, FirmwareLink, LinkHealth, MavlinkFramer, TopsideLink
 from firmware_bridge.messages import (
     FirmwareHeartbeat,
     FirmwareStatus,
@@ -345,3 +345,20 @@ def test_the_fast_crc_of_the_fast_extra_gives_the_same_bytes(data: bytes, seed: 
     fast.accumulate(data)
     assert fast.crc == slow.crc
     assert mavlink.mcrf4xx is not None  # the test extra installs it: the codec uses it
+
+
+def test_a_byte_identical_copy_is_not_decoded_again_and_a_damaged_one_is_refused() -> None:
+    fw = FirmwareLink(sample_copies=1)
+    frame = sample_bytes(fw, 2000)
+    framer = MavlinkFramer(LinkHealth())
+    first = framer.feed(frame)
+    again = framer.feed(frame)  # the second copy of a link with copies: 2
+    assert [m.get_type() for m in first] == ["SCALED_PRESSURE", "SCALED_IMU"]
+    assert all(a is b for a, b in zip(first, again, strict=True))  # the same message, no decode
+    damaged = bytearray(frame)
+    damaged[12] ^= 0x01  # a payload bit of the first frame: its CRC no longer matches
+    out = framer.feed(bytes(damaged))
+    assert [m.get_type() for m in out] == ["SCALED_IMU"] and out[0] is first[1]
+    assert framer.health.crc_errors == 1
+    next_sample = framer.feed(sample_bytes(fw, 2050))  # a new sample: new frames, decoded
+    assert [m.time_boot_ms for m in next_sample] == [2050, 2050]
