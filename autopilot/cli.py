@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from autopilot import eventloop
 from autopilot.argtypes import count, number, seed
 from autopilot.cli_checks import (
     DefaultsHelpFormatter,
@@ -346,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
             return params_command(args)
         if args.command == "install-unit":
             return install_unit_command(args)
-    except (ConfigError, UsageError) as exc:
+    except (ConfigError, UsageError, eventloop.EventLoopError) as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
         return 130
@@ -448,7 +449,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         )
 
     try:
-        result = asyncio.run(go())
+        result = eventloop.run(go())
     except SitlError as exc:  # the SITL's own failure, in one line rather than a traceback
         return _fail_run(str(exc))
     progress.close()
@@ -540,7 +541,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     recorder = TraceRecorder(lambda: holder.get("vehicle"))
 
     try:
-        result = asyncio.run(
+        result = eventloop.run(
             fly_sim(run, config, on_step=recorder, on_vehicle=lambda v: holder.__setitem__("vehicle", v))
         )
     except SitlError as exc:
@@ -682,7 +683,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             _print_table(vehicle.recorder.result())
         return 0
 
-    return asyncio.run(go())
+    return eventloop.run(go())
 
 
 def _cmd_mission(args: argparse.Namespace) -> int:

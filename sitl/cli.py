@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from typing import IO, TYPE_CHECKING, Any
 
+from autopilot import eventloop
 from autopilot.argtypes import number, seed
 from autopilot.config import ConfigError, load_vehicle
 from firmware_bridge.connection import parse_connection
@@ -406,7 +407,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         stream=sys.stderr,
     )
     try:
-        return asyncio.run(_run(args))
+        return eventloop.run(_run(args))
+    except eventloop.EventLoopError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # a second Ctrl-C before the handler is installed
         return 0
 
