@@ -556,6 +556,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         "sim_s": round(result.sim_s, 3),
         "wall_s": round(result.wall_s, 3),
         "realtime_factor": round(result.sim_s / result.wall_s, 1) if result.wall_s > 0 else None,
+        "stepping_s": None if result.stepping_s is None else round(result.stepping_s, 3),
         "completed": _completed(v, scenario),
         "items_reached": v.reached(),
         "axes": axes,

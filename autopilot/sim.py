@@ -59,6 +59,9 @@ class SimResult:
     wall_s: float
     sitl_returncode: int | None
     steps: int
+    stepping_s: float | None = None
+    """wall time from the first command written to the end: ``wall_s`` without the SITL's
+    start-up (its imports, the plant, the first sample), i.e. what lockstep stepping costs."""
 
 
 def sitl_command(run: SimRun, slave_path: str, config: VehicleConfig) -> list[str]:
@@ -171,7 +174,14 @@ async def _fly(
         stop_at_mission_time_s=None if serve or run.scenario is None else run.scenario.duration_s,
         stop_on_link_loss=True,
     )
-    pump = parts.pump(stream, options, on_step=on_step, on_ready=on_ready)
+    first_command_s: list[float] = []
+
+    def ready() -> None:
+        first_command_s.append(time.monotonic())
+        if on_ready is not None:
+            on_ready()
+
+    pump = parts.pump(stream, options, on_step=on_step, on_ready=ready)
     stderr_task = asyncio.create_task(_drain(proc))
     t0 = time.monotonic()
     # the SITL exiting (a bad argument, a crash) ends the flight: the link will never speak again
@@ -180,7 +190,9 @@ async def _fly(
         await pump.run(stop)
     finally:
         watcher.cancel()
-        wall_s = time.monotonic() - t0
+        t1 = time.monotonic()
+        wall_s = t1 - t0
+        stepping_s = t1 - first_command_s[0] if first_command_s else None
         exited_first = proc.returncode is not None  # before we asked it to stop
         await stream.close()
         with contextlib.suppress(ProcessLookupError):
@@ -193,7 +205,7 @@ async def _fly(
         err = await stderr_task
     if exited_first and proc.returncode != 0:
         raise SitlError(f"the SITL exited with {proc.returncode}: {err.strip()[-800:]}")
-    return SimResult(vehicle, vehicle.mission_time_s, wall_s, proc.returncode, pump.commands_sent)
+    return SimResult(vehicle, vehicle.mission_time_s, wall_s, proc.returncode, pump.commands_sent, stepping_s)
 
 
 class SitlError(RuntimeError):

@@ -2,7 +2,8 @@
 
 Each run is a real ``autopilot scenario NAME --controller C --json -`` subprocess: it spawns the
 SITL on a pty and flies 60 s of plant time in lockstep, every sample and command crossing the pty
-as MAVLink 2 frames. Target (the issue): ≥ 20× faster than real time.
+as MAVLink 2 frames. Target (issue 9): ≥ 100× faster than real time, median of 7 runs (the
+first issue's was 20×).
 
     python bench/bench_lockstep.py [--runs 7] [--scenario paper-reference --scenario S1-C1]
                                    [--controller rac --controller npdgb] [--profile]
@@ -10,7 +11,9 @@ as MAVLink 2 frames. Target (the issue): ≥ 20× faster than real time.
 For each scenario × controller it prints, over the runs, median / max / min of
 
 - the flight wall time the CLI reports (``wall_s``: SITL start-up + the flight) and the real-time
-  factor sim_s / wall_s,
+  factor sim_s / wall_s (the figure issue 9's target is judged on),
+- the stepping alone (``stepping_s``: from the first command written to the end, without the
+  SITL's start-up) and its factor, which is what lockstep itself costs per simulated second,
 - the process wall time (fork to exit: imports, SITL start-up, flight, shutdown) and its factor,
 - CPU seconds of the autopilot process and of the SITL child (read from /proc while they run).
 
@@ -173,6 +176,10 @@ class Poller:
 # --------------------------------------------------------------------------- one run
 
 
+TARGET_RTF = 100.0
+"""Issue 9: lockstep paper-reference through the pty, median of 7 runs (ArduPilot's autotest speed-up)."""
+
+
 @dataclass
 class Run:
     returncode: int
@@ -185,6 +192,11 @@ class Run:
     autopilot_hwm_mb: float
     sitl_hwm_mb: float | None
     maxrss_tree_mb: float  # wait4: max RSS over the autopilot and its reaped SITL
+    stepping_s: float = float("nan")  # the CLI's: first command to the end (no SITL start-up)
+
+    @property
+    def stepping_rtf(self) -> float:
+        return self.sim_s / self.stepping_s if self.stepping_s > 0 else float("nan")
 
     @property
     def rtf(self) -> float:
@@ -243,6 +255,7 @@ def run_scenario(scenario: str, controller: str, seed: int = 1, timeout_s: float
         autopilot_hwm_mb=poller.autopilot.hwm_kb / 1024,
         sitl_hwm_mb=sitl.hwm_kb / 1024 if sitl is not None else None,
         maxrss_tree_mb=(ru.ru_maxrss / 1024) if ru is not None else float("nan"),
+        stepping_s=float(doc.get("stepping_s") or "nan"),
     )
 
 
@@ -278,7 +291,8 @@ def bench(scenario: str, controller: str, runs: int, seed: int) -> list[Run]:
         results.append(r)
         sitl_cpu = f"{r.sitl_cpu_s:.2f}" if r.sitl_cpu_s is not None else "?"
         print(
-            f"  run {k + 1}: wall {r.wall_s:.2f} s ({r.rtf:.1f}× real time),"
+            f"  run {k + 1}: wall {r.wall_s:.2f} s ({r.rtf:.1f}× real time; stepping alone"
+            f" {r.stepping_s:.2f} s, {r.stepping_rtf:.1f}×),"
             f" process {r.process_wall_s:.2f} s,"
             f" CPU autopilot {r.autopilot_cpu_s:.2f} s / SITL {sitl_cpu} s,"
             f" rc {r.returncode}{'' if r.completed else ' NOT COMPLETED'}",
@@ -288,6 +302,8 @@ def bench(scenario: str, controller: str, runs: int, seed: int) -> list[Run]:
     rows: list[tuple[str, Sequence[float], str]] = [
         ("flight wall_s (CLI) [s]", [r.wall_s for r in results], ".3f"),
         ("real-time factor sim_s/wall_s", [r.rtf for r in results], ".1f"),
+        ("stepping (first command→end) [s]", [r.stepping_s for r in results], ".3f"),
+        ("real-time factor sim_s/stepping", [r.stepping_rtf for r in results], ".1f"),
         ("process wall (fork→exit) [s]", [r.process_wall_s for r in results], ".3f"),
         ("real-time factor sim_s/process", [r.process_rtf for r in results], ".1f"),
         ("CPU autopilot process [s]", [r.autopilot_cpu_s for r in results], ".3f"),
@@ -298,9 +314,13 @@ def bench(scenario: str, controller: str, runs: int, seed: int) -> list[Run]:
     title = f"summary over {n} runs (real-time factor: its {tail_label(n)} column is the slowest run)"
     print_table(title, rows, n)
     med_rtf = statistics.median(r.rtf for r in results)
-    verdict = "meets" if med_rtf >= 20 else "MISSES"
+    verdict = "meets" if med_rtf >= TARGET_RTF else "MISSES"
     slowest = min(r.rtf for r in results)
-    print(f"  median real-time factor {med_rtf:.1f}× {verdict} the target ≥ 20×; slowest run {slowest:.1f}×")
+    stepping = statistics.median(r.stepping_rtf for r in results)
+    print(
+        f"  median real-time factor {med_rtf:.1f}× {verdict} the target ≥ {TARGET_RTF:g}×;"
+        f" slowest run {slowest:.1f}×; stepping alone {stepping:.1f}×"
+    )
     return results
 
 

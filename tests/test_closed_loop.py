@@ -27,6 +27,7 @@ def test_paper_reference_meets_the_papers_figures(reference_runs: tuple[dict, di
     assert out["scenario"] == "paper-reference" and out["controller"] == "rac"
     assert out["completed"] and out["items_reached"] == [0, 1]
     assert out["sim_s"] == pytest.approx(60.0, abs=0.06)
+    assert 0 < out["stepping_s"] < out["wall_s"]  # the stepping alone: without the SITL's start-up
     z, yaw = out["axes"]["z"], out["axes"]["yaw"]
     assert z["rmse"] <= PAPER_DEPTH_RMSE_M
     assert yaw["rmse"] <= PAPER_YAW_RMSE_RAD
