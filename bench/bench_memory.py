@@ -55,6 +55,15 @@ TARGET_GROWTH_MB = 2.0
 TARGET_PEAK_MB = 80.0
 
 
+def reap(proc: subprocess.Popen[bytes]) -> int:
+    """Its exit code, waiting up to 20 s after it was asked to stop, then killing it."""
+    try:
+        return proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.wait()
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -205,11 +214,7 @@ def serve_memory(serve_s: float, speed: float) -> int:
         finally:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
-            try:
-                rc = proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                rc = proc.wait()
+            rc = reap(proc)
             poller.stop()
         wall = time.perf_counter() - t0
     ap = poller.autopilot
@@ -307,11 +312,7 @@ def hour_memory(hour_s: float, warmup_s: float, report_s: float, controller: str
         wall_s = time.monotonic() - t0
         if proc.poll() is None and not end:
             proc.kill()
-        try:
-            rc = proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            rc = proc.wait()
+        rc = reap(proc)
         poller.stop()
         out.seek(0)
         stdout = out.read().decode("utf-8", "replace")
