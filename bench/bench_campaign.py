@@ -4,7 +4,7 @@ The same small campaign (a plant family × scenarios × controllers) is flown bo
 process, each in a fresh results folder, after a warm-up; the rows must be identical (the test in
 tests/test_campaign.py asserts it), so only the throughput differs.
 
-    python bench/bench_campaign.py [--n 12] [--workers 2] [--repeats 3]
+    python bench/bench_campaign.py [--n 12] [--workers 2] [--repeats 3] [--warmup 1]
 
 Prints, per executor, the median and max over the repeats of runs per minute and of seconds per
 run (with fewer than 100 repeats a p99 is the max), with the load average beside them.
@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=12, help="family members (default 12)")
     ap.add_argument("--workers", type=int, default=2, help="workers of each executor (default 2)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--warmup", type=int, default=1, help="untimed rounds first (default 1)")
     a = ap.parse_args()
     spec = parse_campaign(
         {
@@ -61,7 +62,7 @@ def main() -> None:
         dashboard_address=None,
         silence_logs=logging.CRITICAL,
     ) as cluster:
-        for rep in range(a.repeats + 1):  # the first round warms both up
+        for rep in range(1 - a.warmup, a.repeats + 1):  # rounds up to 0 warm both up
             for name in results:
                 with tempfile.TemporaryDirectory() as tmp:
                     t0 = time.perf_counter()
@@ -72,7 +73,7 @@ def main() -> None:
                     )
                     run_campaign(spec, Path(tmp), progress=False, **kwargs)  # type: ignore[arg-type]
                     dt = time.perf_counter() - t0
-                if rep:
+                if rep > 0:
                     results[name].append(runs / dt * 60.0)
                     print(
                         f"  {name:18s} run {rep}: {runs / dt * 60.0:6.1f} runs/min  ({_load()})", flush=True

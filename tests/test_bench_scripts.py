@@ -25,7 +25,7 @@ CASES = [
     ("bench_latency.py", ["--samples", "20", "--rate-hz", "100", "--rate-hz", "0"], "ratio p50"),
     ("bench_memory.py", ["--runs", "1", "--serve-s", "1", "--hour-s", "5", "--warmup-s", "2"], "growth over"),
     ("bench_link_rate.py", ["--seconds", "1", "--scenario-s", "2"], "true depth RMSE"),
-    ("bench_campaign.py", ["--n", "1", "--repeats", "1"], "runs/min median"),
+    ("bench_campaign.py", ["--n", "1", "--repeats", "1", "--warmup", "0"], "runs/min median"),
     ("fuzz_links.py", ["--frames", "400", "--chunk", "100"], "no exception, no refused state change"),
 ]
 

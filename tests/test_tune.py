@@ -58,9 +58,25 @@ def test_a_winner_near_a_bound_is_on_an_edge_in_log_space(value: float, expected
     assert on_edge(value, Bounds(1.0, 100.0, True)) == expected
 
 
-def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(tmp_path: Path) -> None:
-    family = load_spec(CONFIG_DIR / "families" / "standard.yaml")
-    record = tune(LEONARD, "smc", family, trials=3, plants=1, check=1, workers=1, progress=False)
+FAMILY = load_spec(CONFIG_DIR / "families" / "standard.yaml")
+
+
+@pytest.fixture(scope="module")
+def tiny_search(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, str]:
+    """One tiny real search (3 trials, 1 plant, 1 check plant) kept in SQLite; the record and
+    the storage, which the resume test searches again."""
+    storage = f"sqlite:///{tmp_path_factory.mktemp('tune') / 'studies.sqlite3'}"
+    record = tune(
+        LEONARD, "smc", FAMILY, trials=3, plants=1, check=1, storage=storage, workers=1, progress=False
+    )
+    return record, storage
+
+
+def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(
+    tiny_search: tuple[dict, str], tmp_path: Path
+) -> None:
+    family = FAMILY
+    record = tiny_search[0]
     assert record["controller"] == "smc"
     assert all(len(v) == 1 for v in record["train_plants"].values())
     members = sample_family(family, LEONARD.plant, TRAIN_FAMILY_N, TRAIN_SEED)
@@ -114,13 +130,11 @@ def test_the_cli_refuses_bad_input_before_searching(tmp_path: Path) -> None:
     assert r.returncode == 2 and "no-such.yaml" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_a_study_resumes_only_with_the_same_objective(tmp_path: Path) -> None:
+def test_a_study_resumes_only_with_the_same_objective(tiny_search: tuple[dict, str]) -> None:
     from autopilot.tune import TuneError
 
-    family = load_spec(CONFIG_DIR / "families" / "standard.yaml")
-    storage = f"sqlite:///{tmp_path / 'studies.sqlite3'}"
-    first = tune(LEONARD, "smc", family, trials=2, plants=1, storage=storage, workers=1, progress=False)
-    again = tune(LEONARD, "smc", family, trials=1, plants=1, storage=storage, workers=1, progress=False)
+    first, storage = tiny_search
+    again = tune(LEONARD, "smc", FAMILY, trials=1, plants=1, storage=storage, workers=1, progress=False)
     assert again["axes"]["z"]["trials"] > first["axes"]["z"]["trials"]  # resumed: the trials add up
     with pytest.raises(TuneError, match="was searched with"):
-        tune(LEONARD, "smc", family, trials=1, plants=2, storage=storage, workers=1, progress=False)
+        tune(LEONARD, "smc", FAMILY, trials=1, plants=2, storage=storage, workers=1, progress=False)
