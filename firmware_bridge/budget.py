@@ -5,9 +5,11 @@ SITL's command line and its emulated UART pacing.
 
 from __future__ import annotations
 
+from typing import TypedDict, Unpack
+
 from firmware_bridge.link import DEFAULT_SAMPLE_COPIES, DEFAULT_UPLINK_COPIES
 
-__all__ = ["BITS_PER_BYTE", "FRAME_BYTES", "TELEMETRY_BYTES_PER_S", "link_budget", "rate_error"]
+__all__ = ["BITS_PER_BYTE", "FRAME_BYTES", "TELEMETRY_BYTES_PER_S", "LinkLayout", "link_budget", "rate_error"]
 
 FRAME_BYTES = {
     "SCALED_IMU": 35,
@@ -68,21 +70,22 @@ def link_budget(
     }
 
 
-def rate_error(
-    rate_hz: float,
-    baud: int,
-    *,
-    with_position: bool = False,
-    position_hz: float = 0.0,
-    sample_copies: int = DEFAULT_SAMPLE_COPIES,
-    command_copies: int = DEFAULT_UPLINK_COPIES,
-) -> str | None:
+class LinkLayout(TypedDict, total=False):
+    """:func:`link_budget`'s keywords: what goes on the wire besides the rate."""
+
+    with_position: bool
+    position_hz: float
+    sample_copies: int
+    command_copies: int
+
+
+def rate_error(rate_hz: float, baud: int, **layout: Unpack[LinkLayout]) -> str | None:
     """None when ``rate_hz`` fits ``baud``; otherwise why not, with the arithmetic."""
-    kw = {"with_position": with_position, "position_hz": position_hz}
-    b = link_budget(rate_hz, baud, **kw, sample_copies=sample_copies, command_copies=command_copies)
+    b = link_budget(rate_hz, baud, **layout)
     if b["load"] <= 1.0:
         return None
-    frames = "pressure + position + IMU" if with_position else "pressure + IMU"
+    sample_copies = layout.get("sample_copies", DEFAULT_SAMPLE_COPIES)
+    frames = "pressure + position + IMU" if layout.get("with_position") else "pressure + IMU"
     per_sample = int(b["sample_bytes"])
     other = round((b["telemetry_share"]) * b["bytes_per_s"])
     need = rate_hz * per_sample + other
@@ -94,6 +97,6 @@ def rate_error(
         f"{need:.0f} B/s, {b['load']:.0%} of the link; at most {b['max_rate_hz']:.1f} Hz"
     )
     if sample_copies > 1:
-        one = link_budget(rate_hz, baud, **kw, sample_copies=1, command_copies=1)
+        one = link_budget(rate_hz, baud, **{**layout, "sample_copies": 1, "command_copies": 1})
         text += f" ({one['max_rate_hz']:.1f} Hz with copies: 1)"
     return text
