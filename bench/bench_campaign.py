@@ -35,6 +35,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--warmup", type=int, default=1, help="untimed rounds first (default 1)")
     a = ap.parse_args()
+    if a.warmup < 0 or a.repeats < 1:
+        ap.error(f"--warmup must be >= 0 and --repeats >= 1, got {a.warmup} and {a.repeats}")
     spec = parse_campaign(
         {
             "vehicle": "leonard",
