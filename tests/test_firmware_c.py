@@ -32,7 +32,7 @@ from sitl.firmware import FirmwareEmulator
 from sitl.hil import REPLY, REQUEST, HilPlant
 from sitl.scenarios import get_scenario
 from sitl.simulator import Simulator
-from tests.c_firmware import FIRMWARE_DIR, build, host_firmware
+from tests.c_firmware import FIRMWARE_DIR, build, host_firmware, run_make
 from tests.test_contract import PLANT, PWM, N, Topside, fly, heartbeat, servo
 
 FUZZ_FRAMES = 100_000
@@ -283,12 +283,7 @@ def test_the_c_parser_survives_fuzzing_under_sanitizers_and_counts_like_the_cont
 def test_the_embedded_port_compiles_with_warnings_as_errors() -> None:
     if shutil.which("avr-gcc") is None or not Path("/usr/lib/avr/include/avr/io.h").exists():
         pytest.skip("no AVR cross compiler: apt-get install gcc-avr avr-libc binutils-avr")
-    done = subprocess.run(
-        ["make", "-s", "-C", str(FIRMWARE_DIR), "mega2560", f"PYTHON={sys.executable}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = run_make("mega2560")
     assert done.returncode == 0, done.stdout + done.stderr
     print("\n" + done.stdout)
     size = subprocess.run(
