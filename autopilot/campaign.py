@@ -29,6 +29,7 @@ import concurrent.futures
 import csv
 import dataclasses
 import difflib
+import hashlib
 import json
 import math
 import os
@@ -320,6 +321,18 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def vehicle_digest(config: VehicleConfig) -> str:
+    """A short hash of everything the vehicle file sets (gains, model, estimator, thrusters, plant):
+    a campaign resumes only with the vehicle its finished rows were flown with (a retune between
+    two runs into the same folder must not mix old gains' rows with new ones)."""
+
+    def plain(o: object) -> object:
+        return o.tolist() if isinstance(o, np.ndarray) else str(o)
+
+    body = dataclasses.asdict(dataclasses.replace(config, path=""))
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=plain).encode()).hexdigest()[:12]
+
+
 def run_campaign(
     spec: CampaignSpec,
     out_dir: Path,
@@ -335,6 +348,7 @@ def run_campaign(
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {
         "vehicle": config.name,
+        "vehicle_digest": vehicle_digest(config),
         "family": spec.family.name,
         "family_digest": spec.family.digest(),
         "n": spec.n,
@@ -344,9 +358,11 @@ def run_campaign(
     if meta_path.exists():
         old = json.loads(meta_path.read_text(encoding="utf-8"))
         if {k: old.get(k) for k in meta} != meta:
+            changed = ", ".join(k for k in meta if old.get(k) != meta[k])
+            why = ": the vehicle's gains, model or plant changed since" if "vehicle_digest" in changed else ""
             raise CampaignError(
                 f"{out_dir}: holds a different campaign ({old.get('vehicle')}, family {old.get('family')}, "
-                f"n {old.get('n')}, seed {old.get('seed')}); use another --out"
+                f"n {old.get('n')}, seed {old.get('seed')}; differs in {changed}{why}); use another --out"
             )
     meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     tasks, dims = build_tasks(

@@ -22,8 +22,10 @@ from autopilot.campaign import (
     read_rows,
     run_campaign,
     summarise,
+    vehicle_digest,
+    with_gains,
 )
-from autopilot.config import ConfigError
+from autopilot.config import ConfigError, load_vehicle
 
 SMALL = {
     "vehicle": "leonard",
@@ -90,6 +92,14 @@ def test_results_of_another_campaign_are_not_mixed_in(tmp_path: Path) -> None:
     )
     with pytest.raises(CampaignError, match="different campaign"):
         run_campaign(parse_campaign({**SMALL, "n": 2}), tmp_path, workers=1, progress=False)
+    # the same spec, but the vehicle retuned since: its rows would be another vehicle's
+    retuned = load_vehicle("leonard")
+    retuned = with_gains(retuned, "pid", {"z": {"kp": retuned.autopilot.pid["z"].kp * 1.01}})
+    spec = parse_campaign({**SMALL, "n": 1, "scenarios": ["paper-reference"]})
+    with pytest.raises(CampaignError, match="gains, model or plant changed"):
+        run_campaign(spec, tmp_path, workers=1, progress=False, config=retuned)
+    assert vehicle_digest(load_vehicle("leonard")) == vehicle_digest(load_vehicle("leonard"))
+    assert vehicle_digest(retuned) != vehicle_digest(load_vehicle("leonard"))
 
 
 def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:
