@@ -177,6 +177,28 @@ class AxisStudy:
     nominal_rmse: dict[str, float]
 
 
+def resumed_bounds(study: Any, bounds: dict[str, Bounds]) -> None:
+    """Give a resumed study the ranges its last trial was drawn from: the widenings of an
+    earlier search stay, and the old trials stay inside the space TPE now samples."""
+    done = [t for t in study.trials if t.distributions]
+    if not done:
+        return
+    last = done[-1].distributions
+    sides = {}
+    for name, b in bounds.items():
+        d = last.get(name)
+        if d is None:
+            continue
+        if float(d.low) < b.low:
+            sides[name] = "low"
+        if float(d.high) > b.high:
+            sides[name] = "low and high" if name in sides else "high"
+        b.low, b.high = min(b.low, float(d.low)), max(b.high, float(d.high))
+    if sides and "widened" not in study.user_attrs:  # a study from before widenings were kept
+        axis = study.study_name.rsplit("-", 1)[-1]
+        study.set_user_attr("widened", [{f"{axis}.{n}": side for n, side in sides.items()}])
+
+
 def _suggest(trial: Any, bounds: Mapping[str, Bounds]) -> dict[str, float]:
     return {n: trial.suggest_float(n, b.low, b.high, log=b.log) for n, b in bounds.items()}
 
@@ -287,10 +309,13 @@ def _search(
                 f"study {name} in {storage} was searched with {old}, not {settings}: "
                 "use another --storage (or --out) to start afresh"
             )
-        studies[a] = AxisStudy(a, study, space_for(controller, config, a), cap, nominal[a])
+        bounds = space_for(controller, config, a)
+        resumed_bounds(study, bounds)
+        studies[a] = AxisStudy(a, study, bounds, cap, nominal[a])
 
-    history: list[dict[str, Any]] = []
     widened: list[dict[str, Any]] = []
+    for st in studies.values():  # a resumed search keeps the widenings it made before
+        widened += st.study.user_attrs.get("widened", [])
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
@@ -331,7 +356,6 @@ def _search(
                 t.set_user_attr("energy", energy)
                 t.set_user_attr("p90", p90s)
                 st.study.tell(t, score)
-                history.append({"axis": a, "trial": t.number, "score": score, "energy": energy, **t.params})
             if bar is not None:
                 best = {a: _best_value(st.study) for a, st in studies.items()}
                 bar.set_postfix({a: f"{v:.3f}" for a, v in best.items()})
@@ -357,10 +381,21 @@ def _search(
         if not edges:
             break
         widened.append({f"{a}.{n}": side for (a, n), side in edges.items()})
+        for a, st in studies.items():  # kept with the study, for a search that resumes it
+            mine = {f"{b}.{n}": side for (b, n), side in edges.items() if b == a}
+            if mine:
+                st.study.set_user_attr("widened", [*st.study.user_attrs.get("widened", []), mine])
         run_round(max(trials // 2, 5), "widened")
 
     result_gains: dict[str, dict[str, float]] = {}
     axes_record: dict[str, Any] = {}
+    history = [  # every trial of the study, a resumed search's earlier ones too
+        {"axis": a, "trial": t.number, "score": t.value, "energy": t.user_attrs.get("energy"), **t.params}
+        for a, st in studies.items()
+        for t in st.study.trials
+        if t.value is not None
+    ]
+    n_trials = {a: len(st.study.trials) for a, st in studies.items()}
     for a, st in studies.items():
         best = _best_trial(st.study)
         if best is None:
@@ -398,7 +433,9 @@ def _search(
         "sim_seeds": list(seeds),
         "scenarios": {a: list(AXIS_SCENARIOS[a]) for a in axes},
         "budget_fraction": BUDGET_FRACTION,
-        "sampler": f"optuna TPE (seed {sampler_seed}), {trials} trials + widening rounds",
+        "sampler": f"optuna TPE (seed {sampler_seed}), "
+        + ", ".join(f"{n} trials for {a}" for a, n in n_trials.items())
+        + " (widening rounds included)",
         "widened": widened,
         "gains": result_gains,
         "axes": axes_record,

@@ -19,6 +19,7 @@ from autopilot.tune import (
     apply_to_vehicle_file,
     gains_block,
     on_edge,
+    resumed_bounds,
     run_energy_cap,
     space_for,
     tune,
@@ -138,3 +139,20 @@ def test_a_study_resumes_only_with_the_same_objective(tiny_search: tuple[dict, s
     assert again["axes"]["z"]["trials"] > first["axes"]["z"]["trials"]  # resumed: the trials add up
     with pytest.raises(TuneError, match="was searched with"):
         tune(LEONARD, "smc", FAMILY, trials=1, plants=2, storage=storage, workers=1, progress=False)
+
+
+def test_a_resumed_study_keeps_the_ranges_it_was_widened_to() -> None:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name="leonard-pid-yaw")
+    wide = optuna.distributions.FloatDistribution(0.1, 300.0, log=True)  # low widened ×3, high ×3
+    study.add_trial(optuna.trial.create_trial(params={"kp": 0.2}, distributions={"kp": wide}, value=1.0))
+    bounds = {"kp": Bounds(0.3, 100.0, True), "kd": Bounds(1.0, 10.0, True)}
+    resumed_bounds(study, bounds)
+    assert (bounds["kp"].low, bounds["kp"].high) == (0.1, 300.0)  # TPE samples where the old trials are
+    assert (bounds["kd"].low, bounds["kd"].high) == (1.0, 10.0)  # a gain the old trials lacked: as given
+    assert study.user_attrs["widened"] == [{"yaw.kp": "low and high"}]
+    fresh = {"kp": Bounds(0.3, 100.0, True)}
+    resumed_bounds(optuna.create_study(), fresh)
+    assert (fresh["kp"].low, fresh["kp"].high) == (0.3, 100.0)
