@@ -61,6 +61,11 @@ AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
 }
 BUDGET_FRACTION = 0.4
 """Mean |τ| allowed beyond the static need, as a fraction of the axis' authority (every law)."""
+LAMBDA_AT_MAX_SHARE = {("raci", "z"): 0.2}
+"""The largest mean share of a training flight that Λ may sit at Λ* (controller, axis): a law
+whose adaptive gain rests on its bound is a fixed-gain law, so for the extension that exists to
+adapt, a trial above it is infeasible (the issue's bar: Λ_z at Λ* < 20 % of S2). Not for
+``rac``: the paper's law is flown as it is, and that it pins is the finding."""
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
 TRAIN_SEED = 1
@@ -301,6 +306,8 @@ def _search(
             "budget": BUDGET_FRACTION,
             "vehicle": config.name,
         }
+        if (controller, a) in LAMBDA_AT_MAX_SHARE:
+            settings["lambda_at_max_share"] = LAMBDA_AT_MAX_SHARE[(controller, a)]
         old = study.user_attrs.get("settings")
         if old is None:
             study.set_user_attr("settings", settings)
@@ -353,6 +360,12 @@ def _search(
                 t = asked[a]
                 t.set_constraint("energy", excess)
                 t.set_user_attr("energy_excess", excess)
+                share_max = LAMBDA_AT_MAX_SHARE.get((controller, a))
+                if share_max is not None:
+                    share = _lambda_at_max(rows, a)
+                    t.set_constraint("lambda_at_max", share - share_max)
+                    t.set_user_attr("lambda_at_max", share)
+                    t.set_user_attr("lambda_excess", share - share_max)
                 t.set_user_attr("energy", energy)
                 t.set_user_attr("p90", p90s)
                 st.study.tell(t, score)
@@ -400,13 +413,19 @@ def _search(
         best = _best_trial(st.study)
         if best is None:
             raise TuneError(
-                f"no trial met the energy budget for axis {a}; run more --trials (the study resumes)"
+                f"no trial met the energy budget (and, for {controller} {a}, Λ off its bound) for axis {a};"
+                " run more --trials (the study resumes)"
             )
         result_gains[a] = _full_gains(controller, config, a, best.params)
         axes_record[a] = {
             "score": best.value,
             "energy": best.user_attrs["energy"],
             "energy_excess": best.user_attrs["energy_excess"],
+            **(
+                {"lambda_at_max": best.user_attrs["lambda_at_max"], "lambda_at_max_cap": share_cap}
+                if (share_cap := LAMBDA_AT_MAX_SHARE.get((controller, a))) is not None
+                else {}
+            ),
             "allowance_beyond_static": st.cap,
             "train_p90": best.user_attrs["p90"],
             "nominal_rmse_before": st.nominal_rmse,
@@ -421,6 +440,8 @@ def _search(
             score, energy, _, p90s = objective_rows(rows, st)
             n_check = min(len(held[sc]) for sc in AXIS_SCENARIOS[a])
             axes_record[a]["check"] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
+            if (controller, a) in LAMBDA_AT_MAX_SHARE:
+                axes_record[a]["check"]["lambda_at_max"] = _lambda_at_max(rows, a)
     return {
         "vehicle": config.name,
         "controller": controller,
@@ -443,10 +464,22 @@ def _search(
     }
 
 
+def _lambda_at_max(rows: Sequence[Mapping[str, Any]], axis: str) -> float:
+    """The mean share of the axis' flights (its scenarios) that its Λ sat at Λ* (the campaign's
+    column)."""
+    mine = [r for r in rows if r["scenario"] in AXIS_SCENARIOS[axis]]
+    shares = [float(v) for r in mine if (v := r.get(f"{axis}_lambda_at_max")) not in (None, "")]
+    return float(np.mean(shares)) if shares else 0.0
+
+
+def _feasible(t: Any) -> bool:
+    """Within the energy budget and, where it applies, Λ off its bound (LAMBDA_AT_MAX_SHARE)."""
+    a = t.user_attrs
+    return t.value is not None and a.get("energy_excess", 0.0) <= 0.0 and a.get("lambda_excess", 0.0) <= 0.0
+
+
 def _best_trial(study: Any) -> Any:
-    feasible = [
-        t for t in study.trials if t.value is not None and t.user_attrs.get("energy_excess", 0.0) <= 0.0
-    ]
+    feasible = [t for t in study.trials if _feasible(t)]
     return min(feasible, key=lambda t: t.value) if feasible else None
 
 
@@ -515,7 +548,9 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "Optuna's TPE for every law with the same number of trials, under one energy budget per run",
         f"that every law shares: ∫|τ|dt ≤ T × (the plant's static depth load + {BUDGET_FRACTION:.0%} of the",
         "axis' authority). Ranges are relative to the authority; a winner within 3 % of a bound (log",
-        "space) widens it ×3 and the search goes on. The figures we report (docs/results.md,",
+        "space) widens it ×3 and the search goes on with half as many trials again (so a law whose",
+        "winner sat on an edge has more trials in all: each record gives its count per axis). The",
+        "figures we report (docs/results.md,",
         "`autopilot report`) are on a separate test family (seed 2), never on these plants.",
         "",
         "## Table II as published, and what it gives here",
@@ -567,6 +602,13 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                 f"| {axis} | {a['score']:.3f} | {a['energy']:.0f} | {1 + a['energy_excess']:.0%}"
                 f" | {p90} | {chk_s} |"
             )
+        for axis, a in rec["axes"].items():
+            if "lambda_at_max" in a:
+                out += [
+                    "",
+                    f"{axis}: Λ sat at Λ* for {a['lambda_at_max']:.0%} of the winner's training flights"
+                    f" (mean); a trial above {a['lambda_at_max_cap']:.0%} was infeasible.",
+                ]
         if rec.get("widened"):
             out += ["", f"Ranges widened after a winner on an edge: {rec['widened']}."]
         out.append("")

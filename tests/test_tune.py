@@ -13,9 +13,12 @@ from autopilot.campaign import plant_holds
 from autopilot.config import CONFIG_DIR, load_vehicle
 from autopilot.tune import (
     BUDGET_FRACTION,
+    LAMBDA_AT_MAX_SHARE,
     TRAIN_FAMILY_N,
     TRAIN_SEED,
     Bounds,
+    _best_trial,
+    _lambda_at_max,
     apply_to_vehicle_file,
     gains_block,
     on_edge,
@@ -156,3 +159,22 @@ def test_a_resumed_study_keeps_the_ranges_it_was_widened_to() -> None:
     fresh = {"kp": Bounds(0.3, 100.0, True)}
     resumed_bounds(optuna.create_study(), fresh)
     assert (fresh["kp"].low, fresh["kp"].high) == (0.3, 100.0)
+
+
+def test_the_extension_must_keep_lambda_off_its_bound_and_the_papers_law_need_not() -> None:
+    import optuna
+
+    assert LAMBDA_AT_MAX_SHARE == {("raci", "z"): 0.2}  # the bar, and only for the extension
+    rows = [
+        {"scenario": "S2", "z_lambda_at_max": "0.5"},
+        {"scenario": "S1-C1", "z_lambda_at_max": "0.1"},
+        {"scenario": "S1-C2", "z_lambda_at_max": "1.0"},  # not a depth scenario: not counted
+        {"scenario": "paper-reference", "z_lambda_at_max": ""},  # a law without Λ: no figure
+    ]
+    assert _lambda_at_max(rows, "z") == pytest.approx(0.3)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study()
+    for value, lam_excess in ((0.1, 0.05), (0.2, -0.1), (0.3, None)):
+        attrs = {"energy_excess": -0.5, **({} if lam_excess is None else {"lambda_excess": lam_excess})}
+        study.add_trial(optuna.trial.create_trial(value=value, user_attrs=attrs))
+    assert _best_trial(study).value == 0.2  # the best score had Λ at its bound too long
