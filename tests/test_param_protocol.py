@@ -255,7 +255,7 @@ def test_float_values_go_through_float32(server: ParamServer, store: ParamStore,
     [
         ("RAC_Z_GAMMA", math.nan, "RAC_Z_GAMMA: nan is not a finite number"),
         ("RAC_Z_GAMMA", math.inf, "RAC_Z_GAMMA: inf is not a finite number"),
-        ("RAC_Z_GAMMA", 1e9, "RAC_Z_GAMMA: 1e+09 above max 5000"),
+        ("RAC_Z_GAMMA", 1e9, "RAC_Z_GAMMA: 1e+09 above max 1e+06"),
         ("RAC_Z_SIG0", -1.0, "RAC_Z_SIG0: -1 below min 0.01"),
         ("SYSID_THISMAV", 3.5, "SYSID_THISMAV: 3.5 is not a whole number"),
         ("RAC_Z_LMIN", 301.0, "RAC_Z_LMIN: 301 above RAC_Z_LMAX 300"),

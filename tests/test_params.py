@@ -227,7 +227,7 @@ def test_a_float32_rounded_bound_is_accepted_and_clamped() -> None:
         ("RAC_Z_GAMMA", math.nan, "RAC_Z_GAMMA: nan is not a finite number"),
         ("RAC_Z_GAMMA", math.inf, "RAC_Z_GAMMA: inf is not a finite number"),
         ("RAC_Z_MU", -math.inf, "RAC_Z_MU: -inf is not a finite number"),
-        ("RAC_Z_GAMMA", 1e9, "RAC_Z_GAMMA: 1e+09 above max 5000"),
+        ("RAC_Z_GAMMA", 1e9, "RAC_Z_GAMMA: 1e+09 above max 1e+06"),
         ("RAC_Z_BETA", -0.5, "RAC_Z_BETA: -0.5 below min 0.001"),
         ("PILOT_GAIN", 1.5, "PILOT_GAIN: 1.5 above max 1"),
         ("MAX_DEPTH", 150.0, "MAX_DEPTH: 150 above max 100"),

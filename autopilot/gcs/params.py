@@ -365,7 +365,13 @@ def _rac_specs(axis: str, p: RacAxisParams) -> list[ParamSpec]:
     return [
         _real(rac_name(a, "Lambda0"), p.Lambda0, 0.001, 5000.0, tau, f"RAC {a}: initial gain Λ(0) (eq. 14)"),
         _real(
-            rac_name(a, "Gamma"), p.Gamma, 0.0, 5000.0, f"{tau}/{err}", f"RAC {a}: adaptation rate Γ (eq. 14)"
+            # as wide as autopilot tune may search it: 500 × the axis' authority, widened ×3
+            rac_name(a, "Gamma"),
+            p.Gamma,
+            0.0,
+            1e6,
+            f"{tau}/{err}",
+            f"RAC {a}: adaptation rate Γ (eq. 14)",
         ),
         _real(
             rac_name(a, "sigma0"),
