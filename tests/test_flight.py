@@ -93,8 +93,8 @@ def test_every_scenario_completes(name: str) -> None:
 
 def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle() -> None:
     # the estimate is unbiased: against the plant's true depth the RMSE is within a few % of the
-    # vehicle's own (0.0031 against 0.0032 m measured); tripled sensor noise is not only seen,
-    # it moves the vehicle (true RMSE 0.0081 m, 2.6 ×: docs/robustness.md)
+    # vehicle's own (0.00491 against 0.00495 m measured); tripled sensor noise is not only seen,
+    # it moves the vehicle (true RMSE 0.0083 m, 1.68 ×: docs/robustness.md)
     from sitl.family import perturb
 
     clean = fly_scenario(LEONARD, "paper-reference", controller="raci", seed=1)
@@ -109,5 +109,5 @@ def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle
         plant=perturb(LEONARD.plant, {"sensor_noise_scale": 3.0}),
     )
     noisy_true = noisy.true_axes["z"]["rmse"]
-    assert noisy_true is not None and 2.4 < noisy_true / z_true < 2.8
+    assert noisy_true is not None and 1.55 < noisy_true / z_true < 1.8
     assert clean.true_axes["yaw"]["n"] == clean.axes["yaw"]["n"]

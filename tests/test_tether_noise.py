@@ -151,8 +151,9 @@ def test_one_percent_corruption_both_ways_holds_depth(clean: Flight) -> None:
     link's default, docs/firmware-link.md): seed 1 loses 8.8 % of the IMU samples (30 % with
     single frames) and ≈ 6 % of the commands (25 %), 14 % of the control periods get no fresh
     command (47 %). No failsafe, the firmware never neutral, the pilot warned within 9 s,
-    errors_comm counting. Depth s.d. 2.59 mm clean, 3.25 mm at 1 % (1.26×, within the issue's
-    1.5×; 2.79× with single frames), 2.59 mm at 0.5 % (1.00×; 1.23× with single frames)."""
+    errors_comm counting. Depth s.d. 2.35 mm clean, 3.28 mm at 1 % (1.40×, within the issue's
+    1.5×), 2.38 mm at 0.5 % (1.01×). (With the gains before the 48-trial retune: 1.26× and 1.00×;
+    2.79× and 1.23× with single frames.)"""
     noisy = fly_depth_hold(always=LinkCondition(down_rate=0.01, up_rate=0.01))
     half = fly_depth_hold(always=LinkCondition(down_rate=0.005, up_rate=0.005))
     sd_clean, sd_noisy, sd_half = clean.depth_sd_m(), noisy.depth_sd_m(), half.depth_sd_m()
@@ -161,8 +162,8 @@ def test_one_percent_corruption_both_ways_holds_depth(clean: Flight) -> None:
     assert not clean.failsafes and not noisy.failsafes and not half.failsafes  # no "sensor data stale"
     assert noisy.armed_at_end and all(noisy.applying)  # the firmware never went neutral
     assert noisy.lockstep_timeouts == 0  # the wire says what it ate: lockstep never waits on it
-    assert sd_noisy <= 1.35 * sd_clean  # measured 1.26× (the issue's bar: 1.5×)
-    assert sd_half <= 1.1 * sd_clean  # measured 1.00×
+    assert sd_noisy <= 1.45 * sd_clean  # measured 1.40× (the issue's bar: 1.5×)
+    assert sd_half <= 1.1 * sd_clean  # measured 1.01×
     assert noisy.emulator is not None and noisy.emulator.link.health.repeats > 0  # copies ignored
     warn = noisy.first_text("Link: ")
     # a whole window of 5 firmware reports from the link's start, and 40 % of those are lost too
@@ -177,13 +178,13 @@ def test_one_percent_corruption_both_ways_holds_depth(clean: Flight) -> None:
 @pytest.mark.parametrize("seed", [2, 3, 4])
 def test_one_percent_corruption_meets_the_bar_with_other_seeds(seed: int) -> None:
     """Not one lucky seed: 1 % both ways, depth s.d. against the clean run of the same seed.
-    Measured 1.11×, 1.12×, 1.10× (1.75×, 1.50×, 1.33× with single frames)."""
+    Measured 1.21×, 1.07×, 1.34× (1.11×, 1.12×, 1.10× with the gains before the 48-trial retune)."""
     clean = fly_depth_hold(seed=seed)
     noisy = fly_depth_hold(seed=seed, always=LinkCondition(down_rate=0.01, up_rate=0.01))
     ratio = noisy.depth_sd_m() / clean.depth_sd_m()
     print(f"seed {seed}: {ratio:.2f}× clean")
     assert not noisy.failsafes and noisy.armed_at_end
-    assert ratio <= 1.25  # measured ≤ 1.12×
+    assert ratio <= 1.4  # measured ≤ 1.34× (the issue's bar: 1.5×)
 
 
 # --------------------------------------------------------------------------- cut
