@@ -201,8 +201,8 @@ class MavlinkFramer:
             flen = _HEADER_LEN + plen + 2 + (_SIGNATURE_LEN if incompat & _IFLAG_SIGNED else 0)
             if n - i < flen:
                 break  # wait for the rest of the frame
-            raw = buf[i : i + flen]
-            frame = bytes(raw)
+            raw = buf[i : i + flen]  # a bytearray: pymavlink's decode appends to it (zero padding)
+            frame = bytes(raw)  # hashable, immutable: what a copy is compared against
             last = self._last.get(msg_id)
             if last is not None and last[0] == frame:
                 msg = last[1]  # an exact copy of a frame whose CRC was checked: same message
