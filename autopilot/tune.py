@@ -320,10 +320,6 @@ def _search(
         resumed_bounds(study, bounds)
         studies[a] = AxisStudy(a, study, bounds, cap, nominal[a])
 
-    widened: list[dict[str, Any]] = []
-    for st in studies.values():  # a resumed search keeps the widenings it made before
-        widened += st.study.user_attrs.get("widened", [])
-
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
     ) -> tuple[float, float, float, dict[str, float]]:
@@ -393,8 +389,7 @@ def _search(
                     edges[(a, n)] = side
         if not edges:
             break
-        widened.append({f"{a}.{n}": side for (a, n), side in edges.items()})
-        for a, st in studies.items():  # kept with the study, for a search that resumes it
+        for a, st in studies.items():  # kept with the study: the record, and a search that resumes it
             mine = {f"{b}.{n}": side for (b, n), side in edges.items() if b == a}
             if mine:
                 st.study.set_user_attr("widened", [*st.study.user_attrs.get("widened", []), mine])
@@ -409,6 +404,8 @@ def _search(
         if t.value is not None
     ]
     n_trials = {a: len(st.study.trials) for a, st in studies.items()}
+    # every widening of every round, a resumed search's earlier ones too, one entry per axis
+    widened = [w for st in studies.values() for w in st.study.user_attrs.get("widened", [])]
     for a, st in studies.items():
         best = _best_trial(st.study)
         if best is None:
