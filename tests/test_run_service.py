@@ -87,6 +87,11 @@ def test_unplugged_link_fails_safe_reconnects_and_flies_on(tmp_path: Path) -> No
             hb = c.wait_for("HEARTBEAT", lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED, 5.0)
             assert hb.custom_mode == MODE_DEPTH_HOLD
             c.wait_for("VFR_HUD", None, 5.0)
+            # fly on for 1.5 s of telemetry (ATTITUDE at 10 Hz) before stopping, about 30 commands
+            # at 20 Hz: on a loaded machine the first VFR_HUD alone came 0.6 s after the link was
+            # back (14 commands, CI), fewer than the count asserted below
+            for _ in range(15):
+                c.wait_for("ATTITUDE", None, 5.0)
         assert run.stop() == 0, run.output()  # SIGTERM: exit 0
         sitl2.wait_for("outputs neutral", 10.0)  # it was applying commands until we stopped
     finally:
