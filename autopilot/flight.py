@@ -15,11 +15,12 @@ the same performance indices bit for bit.
 ``plant`` replaces the vehicle file's plant truth (a member of a plant family); the autopilot
 keeps believing its own configuration.
 
-The loop is :func:`fly_lockstep`, the only one: whatever else flies in lockstep in one process
-(the fault tests with a ground station, the tether tests behind link faults) extends it through
-its keyword-only options — the tether's faults (``sitl.linkfaults``) inside the emulated
-firmware, the service's ``GroundStation`` attached as the service attaches it, a hook after
-every step and one every sample period, both seeing the plant's truth — and never copies it.
+The loop is :class:`LockstepLoop` (:func:`fly_lockstep` runs it to the end), the only one:
+whatever else flies in lockstep in one process (the fault tests with a ground station, the tether
+tests behind link faults, the link fuzzer) extends it through its keyword-only options — the
+tether's faults (``sitl.linkfaults``) inside the emulated firmware, the service's
+``GroundStation`` attached as the service attaches it, a hook after every step and one every
+sample period, both seeing the plant's truth, a tap on the link's bytes — and never copies it.
 With none of them it flies exactly as before.
 """
 
@@ -34,6 +35,7 @@ import numpy as np
 from autopilot.config import PlantConfig, VehicleConfig
 from autopilot.core import StepResult
 from autopilot.gcs.base import Send
+from autopilot.gcs.identity import GcsGate
 from autopilot.gcs.modes import Mode
 from autopilot.gcs.params import ParamStore, build_param_table
 from autopilot.groundstation import GroundStation
@@ -173,55 +175,93 @@ def arm_and_start_mission(vehicle: Vehicle, now_s: float) -> None:
     vehicle.start_mission()
 
 
-def fly_lockstep(
-    vehicle: Vehicle,
-    sim: Simulator,
-    *,
-    periods: int,
-    watchdog_s: float,
-    start: Callable[[Vehicle, float], None] = arm_and_start_mission,
-    until_mission_s: float | None = None,
-    link_faults: LinkFaults | None = None,
-    ground: GroundSink | None = None,
-    on_step: Sequence[StepHook] = (),
-    on_period: PeriodHook | None = None,
-) -> Lockstep:
-    """The lockstep loop itself: at most ``periods`` sample periods of ``sim`` flown by ``vehicle``.
+LinkTap = Callable[[str, bytes], None]
+"""Sees every byte crossing the firmware link: ("up", what the firmware sent) and ("down", what
+the topside sent), before the other side reads it."""
 
-    ``start`` is called after a step while the vehicle is disarmed and its depth calibrated;
-    the flight ends once the mission time reaches ``until_mission_s``, or when ``on_period``
-    says so. ``link_faults`` is the tether (``sitl.linkfaults``) between the emulated firmware
-    and its stream. ``ground`` attaches the service's :class:`GroundStation` as the service
-    composes it (every firmware frame noted, ``after_step`` after every command, polled every
-    period) and receives what it sends.
+
+def _stay_disarmed(_vehicle: Vehicle, _now_s: float) -> None:
+    """A ``start`` that leaves arming to whoever drives the flight (a ground station, a test)."""
+
+
+class LockstepLoop:
+    """The lockstep loop itself, one sample period per :meth:`period`: :func:`fly_lockstep` runs
+    it to the end; a driver that acts between periods (the link fuzzer, a stateful test) calls it.
+
+    ``start`` is called after a step while the vehicle is disarmed and its depth calibrated
+    (``None``: never, whoever drives the flight arms it); the flight ends once the mission time
+    reaches ``until_mission_s``, or when ``on_period`` says so. ``link_faults`` is the tether
+    (``sitl.linkfaults``) between the emulated firmware and its stream. ``ground`` attaches the
+    service's :class:`GroundStation` as the service composes it (behind ``gate``, every firmware
+    frame noted, ``after_step`` after every command, polled every period) and receives what it
+    sends. ``tap`` sees the link's bytes both ways.
     """
-    config = vehicle.config
-    plant = sim.cfg
-    ap = config.autopilot
-    emu = FirmwareEmulator(
-        sim,
-        rate_hz=plant.sensors.rate_hz,
-        pwm=plant.thrusters.pwm,
-        watchdog_s=watchdog_s,
-        system_id=ap.system_id,
-        link_faults=link_faults,
-        sample_copies=ap.firmware_copies,
-    )
-    top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm, copies=ap.firmware_copies)
-    flight = Lockstep(sim, emu, top, vehicle)
-    gs: GroundStation | None = None
-    if ground is not None:
-        gs = flight.ground = GroundStation(
-            vehicle, ParamStore(build_param_table(ap, config.thrusters), None), mission_path=None
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        sim: Simulator,
+        *,
+        watchdog_s: float,
+        start: Callable[[Vehicle, float], None] | None = arm_and_start_mission,
+        until_mission_s: float | None = None,
+        link_faults: LinkFaults | None = None,
+        ground: GroundSink | None = None,
+        gate: GcsGate | None = None,
+        on_step: Sequence[StepHook] = (),
+        on_period: PeriodHook | None = None,
+        tap: LinkTap | None = None,
+    ) -> None:
+        config = vehicle.config
+        plant = sim.cfg
+        ap = config.autopilot
+        emu = FirmwareEmulator(
+            sim,
+            rate_hz=plant.sensors.rate_hz,
+            pwm=plant.thrusters.pwm,
+            watchdog_s=watchdog_s,
+            system_id=ap.system_id,
+            link_faults=link_faults,
+            sample_copies=ap.firmware_copies,
         )
-        gs.firmware_health = top.health
-    sent_armed = False
-    emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
-    next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
-    done = False
-    for _ in range(periods):
+        top = TopsideLink(system_id=ap.system_id, pwm=config.thrusters.pwm, copies=ap.firmware_copies)
+        self.flight = Lockstep(sim, emu, top, vehicle)
+        self._gs: GroundStation | None = None
+        if ground is not None:
+            self._gs = self.flight.ground = GroundStation(
+                vehicle,
+                ParamStore(build_param_table(ap, config.thrusters), None),
+                mission_path=None,
+                gate=gate,
+            )
+            self._gs.firmware_health = top.health
+        self._start = start or _stay_disarmed
+        self._until_mission_s = until_mission_s
+        self._ground = ground
+        self._on_step = tuple(on_step)
+        self._on_period = on_period
+        self._tap = tap
+        self._sent_armed = False
+        self._send(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
+        self._next_heartbeat_s = sim.time_s + TOPSIDE_HEARTBEAT_S
+
+    def _send(self, data: bytes, now: float) -> None:
+        if self._tap is not None:
+            self._tap("down", data)
+        self.flight.emulator.receive(data, now)
+
+    def period(self) -> bool:
+        """One sample period: the sample to the topside, each step's command back, the ground
+        station polled, the firmware's outputs chosen, the plant moved. True: the flight is over
+        (the plant did not move then)."""
+        flight, gs, ground = self.flight, self._gs, self._ground
+        sim, emu, top, vehicle = flight.sim, flight.emulator, flight.topside, flight.vehicle
         now = sim.time_s
-        for msg in top.receive(emu.sample(), now):
+        data = emu.sample()
+        if self._tap is not None:
+            self._tap("up", data)
+        done = False
+        for msg in top.receive(data, now):
             if gs is not None:
                 gs.note_firmware(msg, now)
             result = vehicle.on_firmware_message(msg)
@@ -229,37 +269,71 @@ def fly_lockstep(
                 continue
             # what the service's FirmwarePump does after each step
             if not vehicle.armed and vehicle.core.estimator.calibrated:
-                start(vehicle, now)
+                self._start(vehicle, now)
             out = b""
-            if vehicle.outputs_enabled != sent_armed:
-                sent_armed = vehicle.outputs_enabled
-                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
+            if vehicle.outputs_enabled != self._sent_armed:
+                self._sent_armed = vehicle.outputs_enabled
+                out += top.encode_heartbeat(TopsideHeartbeat(armed=self._sent_armed))
             out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
-            emu.receive(out, now)
-            for hook in on_step:
+            self._send(out, now)
+            for hook in self._on_step:
                 hook(flight, result, now)
             if gs is not None and ground is not None:
                 ground(flight, gs.after_step(result), now)
             if (
-                until_mission_s is not None
+                self._until_mission_s is not None
                 and vehicle.mission_started_s is not None
-                and vehicle.mission_time_s >= until_mission_s - 1e-9
+                and vehicle.mission_time_s >= self._until_mission_s - 1e-9
             ):
                 done = True
         if done:
-            break
+            return True
         if gs is not None and ground is not None:
             ground(flight, gs.poll(now), now)
-        if now >= next_heartbeat_s:
-            emu.receive(top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed)), now)
-            next_heartbeat_s += TOPSIDE_HEARTBEAT_S
+        if now >= self._next_heartbeat_s:
+            self._send(top.encode_heartbeat(TopsideHeartbeat(armed=self._sent_armed)), now)
+            self._next_heartbeat_s += TOPSIDE_HEARTBEAT_S
         if emu.awaiting_answer():
             flight.lockstep_timeouts += 1
         emu.update_outputs(now, lockstep=True)
-        if on_period is not None and on_period(flight, now):
-            break
+        if self._on_period is not None and self._on_period(flight, now):
+            return True
         emu.step()
-    return flight
+        return False
+
+
+def fly_lockstep(
+    vehicle: Vehicle,
+    sim: Simulator,
+    *,
+    periods: int,
+    watchdog_s: float,
+    start: Callable[[Vehicle, float], None] | None = arm_and_start_mission,
+    until_mission_s: float | None = None,
+    link_faults: LinkFaults | None = None,
+    ground: GroundSink | None = None,
+    on_step: Sequence[StepHook] = (),
+    on_period: PeriodHook | None = None,
+    tap: LinkTap | None = None,
+) -> Lockstep:
+    """At most ``periods`` sample periods of ``sim`` flown by ``vehicle``: :class:`LockstepLoop`
+    run until the flight is over; the options are its own."""
+    loop = LockstepLoop(
+        vehicle,
+        sim,
+        watchdog_s=watchdog_s,
+        start=start,
+        until_mission_s=until_mission_s,
+        link_faults=link_faults,
+        ground=ground,
+        on_step=on_step,
+        on_period=on_period,
+        tap=tap,
+    )
+    for _ in range(periods):
+        if loop.period():
+            break
+    return loop.flight
 
 
 def fly_scenario(

@@ -39,6 +39,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mav
 
 from autopilot.config import VehicleConfig, load_vehicle
+from autopilot.core import StepResult
+from autopilot.flight import Lockstep, LockstepLoop
 from autopilot.gcs.endpoint import GcsHub
 from autopilot.gcs.home import wire_mission
 from autopilot.gcs.identity import GcsGate
@@ -61,7 +63,6 @@ from firmware_bridge.messages import (
     PositionSample,
     PressureSample,
     ThrusterCommand,
-    TopsideHeartbeat,
 )
 from sitl.firmware import FirmwareEmulator
 from sitl.simulator import Simulator
@@ -297,9 +298,10 @@ class Corpus:
 
 @cache
 def capture_corpus(seconds: float = 8.0, seed: int = 1) -> Corpus:
-    """Fly the paper's reference mission in lockstep for ``seconds`` of plant time, as
-    ``autopilot.flight.fly_scenario`` does, and keep every frame each side encoded."""
-    from autopilot.flight import scenario_mission
+    """Fly the paper's reference mission in lockstep for ``seconds`` of plant time
+    (``autopilot.flight.LockstepLoop``, what ``fly_scenario`` flies) and keep every frame each
+    side sent, the copies a noisy tether carries included."""
+    from autopilot.flight import fly_lockstep, scenario_mission
     from sitl.scenarios import get_scenario
 
     cfg = vehicle_config()
@@ -307,40 +309,15 @@ def capture_corpus(seconds: float = 8.0, seed: int = 1) -> Corpus:
     sim = Simulator(
         cfg.plant, seed=seed, eta0=[0, 0, sc.initial_depth_m, 0, 0, math.radians(sc.initial_yaw_deg)]
     )
-    vehicle = Vehicle(cfg, mission=scenario_mission(sc))
-    emu = FirmwareEmulator(
-        sim, rate_hz=cfg.plant.sensors.rate_hz, pwm=cfg.plant.thrusters.pwm, watchdog_s=5.0
+    sides: dict[str, list[bytes]] = {"up": [], "down": []}
+    fly_lockstep(
+        Vehicle(cfg, mission=scenario_mission(sc)),
+        sim,
+        periods=round(seconds / SAMPLE_PERIOD_S),
+        watchdog_s=5.0,
+        tap=lambda side, data: sides[side].extend(split_frames(data)),
     )
-    top = TopsideLink(system_id=SYS, pwm=cfg.thrusters.pwm)
-    up: list[bytes] = []
-    down: list[bytes] = []
-
-    def to_firmware(data: bytes, now: float) -> None:
-        down.extend(split_frames(data))
-        emu.receive(data, now)
-
-    to_firmware(top.encode_heartbeat(TopsideHeartbeat(armed=False)), sim.time_s)
-    sent_armed = False
-    for _ in range(round(seconds / SAMPLE_PERIOD_S)):
-        now = sim.time_s
-        data = emu.sample()
-        up.extend(split_frames(data))
-        for msg in top.receive(data, now):
-            result = vehicle.on_firmware_message(msg)
-            if result is None:
-                continue
-            if not vehicle.armed and vehicle.core.estimator.calibrated:
-                vehicle.arm()
-                vehicle.start_mission()
-            out = b""
-            if vehicle.outputs_enabled != sent_armed:
-                sent_armed = vehicle.outputs_enabled
-                out += top.encode_heartbeat(TopsideHeartbeat(armed=sent_armed))
-            out += top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
-            to_firmware(out, now)
-        emu.update_outputs(now, lockstep=True)
-        emu.step()
-    return Corpus(tuple(up), tuple(down))
+    return Corpus(tuple(sides["up"]), tuple(sides["down"]))
 
 
 def gcs_templates() -> list[Any]:
@@ -504,49 +481,43 @@ def fingerprint(gs: GroundStation) -> tuple[Any, ...]:
 
 
 class ClosedLoop:
-    """The vehicle and ground station flying against the emulated firmware, in one process."""
+    """The vehicle and ground station flying against the emulated firmware, in one process,
+    one sample period per :meth:`sample` (``autopilot.flight.LockstepLoop``; nothing arms it but
+    its ground station), the PWM of every step checked."""
 
     def __init__(self, gate: GcsGate, seed: int) -> None:
         cfg = vehicle_config()
         self.cfg = cfg
         self.sim = Simulator(cfg.plant, seed=seed, eta0=[0, 0, 0.1, 0, 0, 0])
-        self.emu = FirmwareEmulator(
-            self.sim, rate_hz=cfg.plant.sensors.rate_hz, pwm=cfg.plant.thrusters.pwm, watchdog_s=5.0
-        )
-        self.top = TopsideLink(system_id=SYS, pwm=cfg.thrusters.pwm)
         self.vehicle = Vehicle(cfg)
-        store = ParamStore(build_param_table(cfg.autopilot, cfg.thrusters), None)
-        self.ground = GroundStation(self.vehicle, store, mission_path=None, gate=gate)
-        self.ground.firmware_health = self.top.health
         self.rated = VehicleLimits(cfg.autopilot.max_depth_m, cfg.autopilot.position_source)
-        self.sent_armed: bool | None = None
         self.steps = 0
+        self._sends: list[Any] = []
+        self._loop = LockstepLoop(
+            self.vehicle,
+            self.sim,
+            watchdog_s=5.0,
+            start=None,
+            ground=lambda _flight, sends, _now: self._sends.extend(sends),
+            gate=gate,
+            on_step=[self._check],
+        )
+        ground = self._loop.flight.ground
+        assert ground is not None
+        self.ground: GroundStation = ground
+
+    def _check(self, _flight: Lockstep, result: StepResult, now: float) -> None:
+        self.steps += 1
+        core = self.vehicle.core
+        problem = check_pwm(result.pwm_us, core.pwm_min_us, core.pwm_max_us)
+        if problem is not None:
+            raise FuzzFailure(f"control step at t={now:.2f} s: {problem}")
 
     def sample(self) -> list[Any]:
         """One firmware sample through the topside, the control step and the command back;
         the ground station's polls and mission events; returns what it sends."""
-        now = self.sim.time_s
-        out: list[Any] = []
-        for msg in self.top.receive(self.emu.sample(), now):
-            self.ground.note_firmware(msg, now)
-            result = self.vehicle.on_firmware_message(msg)
-            if result is None:
-                continue
-            self.steps += 1
-            core = self.vehicle.core
-            problem = check_pwm(result.pwm_us, core.pwm_min_us, core.pwm_max_us)
-            if problem is not None:
-                raise FuzzFailure(f"control step at t={now:.2f} s: {problem}")
-            data = b""
-            if self.vehicle.outputs_enabled != self.sent_armed:
-                self.sent_armed = self.vehicle.outputs_enabled
-                data += self.top.encode_heartbeat(TopsideHeartbeat(armed=self.sent_armed))
-            data += self.top.encode_command(ThrusterCommand(round(result.time_s * 1000.0), result.pwm_us))
-            self.emu.receive(data, now)
-            out += self.ground.after_step(result)
-        out += self.ground.poll(now)
-        self.emu.update_outputs(now, lockstep=True)
-        self.emu.step()
+        self._loop.period()
+        out, self._sends = self._sends, []
         return out
 
 
