@@ -393,7 +393,8 @@ def run_campaign(
     return rows
 
 
-def _f(v: str | None) -> float:
+def cell_float(v: str | None) -> float:
+    """A result cell as a float: NaN when empty or not a number."""
     try:
         return float(v) if v not in (None, "") else math.nan
     except ValueError:
@@ -412,7 +413,7 @@ def plant_holds(plant: PlantConfig, scenario: str) -> bool:
 
 def holdable(row: Mapping[str, str]) -> bool:
     """:func:`plant_holds` from a result row's ``static_z_n`` and ``authority_z_n``."""
-    static, authority = _f(row.get("static_z_n")), _f(row.get("authority_z_n"))
+    static, authority = cell_float(row.get("static_z_n")), cell_float(row.get("authority_z_n"))
     return not (math.isfinite(static) and math.isfinite(authority)) or static <= HOLD_MARGIN * authority
 
 
@@ -425,12 +426,12 @@ def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
             g = groups.setdefault(
                 (r["controller"], r["scenario"], axis), {"nom": [], "fam": [], "lam": [], "feasible": []}
             )
-            v = _f(r.get(f"{axis}_rmse"))
+            v = cell_float(r.get(f"{axis}_rmse"))
             if int(r["plant"]) == NOMINAL:
                 g["nom"].append(v)
             else:
                 g["fam"].append(v)
-                g["lam"].append(_f(r.get(f"{axis}_lambda_at_max")))
+                g["lam"].append(cell_float(r.get(f"{axis}_lambda_at_max")))
                 if holdable(r):
                     g["feasible"].append(v)
     out = []
@@ -479,10 +480,10 @@ def drivers(rows: Iterable[Mapping[str, str]], top: int = 3) -> list[dict[str, A
             groups.setdefault((r["controller"], r["scenario"], axis), []).append(r)
     out = []
     for (controller, scenario, axis), group in sorted(groups.items()):
-        y = np.array([_f(r.get(f"{axis}_rmse")) for r in group])
+        y = np.array([cell_float(r.get(f"{axis}_rmse")) for r in group])
         ranked = []
         for col in (k for k in group[0] if k.startswith("p_")):
-            x = np.array([_f(r.get(col)) for r in group])
+            x = np.array([cell_float(r.get(col)) for r in group])
             ok = np.isfinite(x) & np.isfinite(y)
             if ok.sum() < 3 or np.ptp(x[ok]) == 0.0 or np.ptp(y[ok]) == 0.0:
                 continue

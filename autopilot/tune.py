@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from autopilot.allocation import axis_authority
-from autopilot.campaign import NOMINAL, Task, local_pool, plant_holds, run_tasks, with_gains
+from autopilot.campaign import NOMINAL, Task, cell_float, local_pool, plant_holds, run_tasks, with_gains
 from autopilot.config import AXES, VehicleConfig
 from sitl.family import FamilySpec, sample_family
 
@@ -465,7 +465,7 @@ def _lambda_at_max(rows: Sequence[Mapping[str, Any]], axis: str) -> float:
     """The mean share of the axis' flights (its scenarios) that its Λ sat at Λ* (the campaign's
     column)."""
     mine = [r for r in rows if r["scenario"] in AXIS_SCENARIOS[axis]]
-    shares = [float(v) for r in mine if (v := r.get(f"{axis}_lambda_at_max")) not in (None, "")]
+    shares = [v for r in mine if math.isfinite(v := cell_float(r.get(f"{axis}_lambda_at_max")))]
     return float(np.mean(shares)) if shares else 0.0
 
 
