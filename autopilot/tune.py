@@ -22,7 +22,8 @@ What is optimised, for each controlled axis of the paper (depth z and yaw):
   search resumes and can run from several processes. Every gain of the law is searched, over
   ranges stated relative to the axis' authority (so the same space fits any vehicle). A winner
   within ``EDGE_FRACTION`` of a bound (in log space) widens that bound ×``WIDEN`` and the
-  search goes on, so no winner sits on an edge of its range.
+  search goes on, for up to ``WIDENING_ROUNDS`` rounds, so no winner sits on an edge of its range
+  (one that still does is named in the record and the doc).
 
 z and yaw are two studies flown together: one trial of each shares its flights (the axes are
 allocated from separate thruster blocks on Leonard and nearly decoupled elsewhere), which
@@ -68,6 +69,9 @@ adapt, a trial above it is infeasible (the issue's bar: Λ_z at Λ* < 20 % of S2
 ``rac``: the paper's law is flown as it is, and that it pins is the finding."""
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
+WIDENING_ROUNDS = 4
+"""At most this many widening rounds (of half the trials each) after the search: they go on while
+a winner sits on an edge; one still there after the last is named in the record and the doc."""
 TRAIN_SEED = 1
 TRAIN_FAMILY_N = 200
 """Members of the training family (seed 1); the search and the check fly a part of them."""
@@ -373,7 +377,7 @@ def _search(
             bar.close()
 
     run_round(trials, "search")
-    for _round in range(2):  # a winner on an edge widens that edge and the search goes on
+    for _round in range(WIDENING_ROUNDS):  # a winner on an edge widens that edge, the search goes on
         edges = {}
         for a, st in studies.items():
             best = _best_trial(st.study)
@@ -545,8 +549,9 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "Optuna's TPE for every law with the same number of trials, under one energy budget per run",
         f"that every law shares: ∫|τ|dt ≤ T × (the plant's static depth load + {BUDGET_FRACTION:.0%} of the",
         "axis' authority). Ranges are relative to the authority; a winner within 3 % of a bound (log",
-        "space) widens it ×3 and the search goes on with half as many trials again (so a law whose",
-        "winner sat on an edge has more trials in all: each record gives its count per axis). The",
+        "space) widens it ×3 and the search goes on with half as many trials again, up to",
+        f"{WIDENING_ROUNDS} rounds (so a law whose winner sat on an edge has more trials in all: each",
+        "record gives its count per axis). The",
         "figures we report (docs/results.md,",
         "`autopilot report`) are on a separate test family (seed 2), never on these plants.",
         "",
@@ -608,6 +613,14 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                 ]
         if rec.get("widened"):
             out += ["", f"Ranges widened after a winner on an edge: {rec['widened']}."]
+        still = [
+            f"{axis}.{name} ({side})"
+            for axis, a in rec["axes"].items()
+            for name, side in a["edges"].items()
+            if side
+        ]
+        if still:
+            out += ["", f"**Still on an edge after the last widening round: {', '.join(still)}.**"]
         out.append("")
     return "\n".join(out)
 

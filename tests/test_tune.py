@@ -108,6 +108,10 @@ def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(
     assert reloaded.autopilot.rac == LEONARD.autopilot.rac  # the other sections untouched
     doc = tuning_doc([json.loads(json.dumps(record))])
     assert "## leonard: smc" in doc and "| z | K |" in doc
+    # a winner left on an edge after the last widening round is said in the doc, by name
+    stuck = json.loads(json.dumps(record))
+    stuck["axes"]["yaw"]["edges"]["beta"] = "high"
+    assert "Still on an edge after the last widening round: yaw.beta (high)" in tuning_doc([stuck])
 
 
 def test_the_cli_refuses_bad_input_before_searching(tmp_path: Path) -> None:
