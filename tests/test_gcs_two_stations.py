@@ -108,10 +108,16 @@ def test_a_refused_param_set_is_answered_to_the_setter_only(two: Two) -> None:
     assert [m.param_value for m in got if m.get_type() == "PARAM_VALUE" and m.param_id == "RAC_Z_GAMMA"] == [
         old
     ]
-    assert texts_of(got) == ["RAC_Z_GAMMA: nan is not a finite number"]
+    assert not_link_health(texts_of(got)) == ["RAC_Z_GAMMA: nan is not a finite number"]
     seen = two.b.fence()
     assert [m for m in seen if m.get_type() == "PARAM_VALUE" and m.param_id == "RAC_Z_GAMMA"] == []
-    assert texts_of(seen) == []
+    assert not_link_health(texts_of(seen)) == []
+
+
+def not_link_health(texts: list[str]) -> list[str]:
+    """Without the firmware link's quality warnings ("Link: N % loss"), which go to every
+    station: on a loaded machine the speed-5 SITL can drop samples in the middle of a test."""
+    return [t for t in texts if not t.startswith("Link: ")]
 
 
 def test_b_arms_and_a_sees_it_with_sigma_and_lambda(two: Two) -> None:

@@ -7,7 +7,6 @@ BTN4 disarm, BTN2 depth hold, BTN5 shift, BTN11/12 gain up/down), plus sans-IO c
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 
 import pytest
@@ -23,6 +22,21 @@ ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
 def joystick(st: Station, buttons: int = 0, z: int = 500, x: int = 0, y: int = 0, r: int = 0) -> None:
     """One MANUAL_CONTROL as QGC's Joystick.cc sends it for a Sub (z 0..1000, 500 = centre)."""
     st.mav.manual_control_send(VEHICLE_SYSTEM, x, y, z, r, buttons)
+
+
+def fly_stick(st: Station, z: int, vehicle_s: float) -> list[float]:
+    """Hold the throttle stick at ``z`` (one MANUAL_CONTROL per LOCAL_POSITION_NED) for
+    ``vehicle_s`` of the vehicle's own time (its time_boot_ms: plant time, whatever the load on
+    the machine); the depths it reported."""
+    depths: list[float] = []
+    t0_ms = None
+    while True:
+        joystick(st, z=z)
+        m = st.wait_for("LOCAL_POSITION_NED")
+        t0_ms = m.time_boot_ms if t0_ms is None else t0_ms
+        depths.append(m.z)
+        if m.time_boot_ms - t0_ms >= vehicle_s * 1000.0:
+            return depths
 
 
 def press(st: Station, *buttons: int) -> None:
@@ -53,15 +67,8 @@ def test_a_button_changes_mode_and_z_500_holds_depth(vehicle: Station) -> None:
         press(st, 2)  # BTN2 = depth hold
         st.wait_for("HEARTBEAT", lambda m: m.custom_mode == DEPTH_HOLD)
         # stick down below the dead band: the depth target moves down, then centre holds it
-        end = time.monotonic() + 3.0
-        while time.monotonic() < end:
-            joystick(st, z=0)
-            st.wait_for("LOCAL_POSITION_NED")
-        held = []
-        end = time.monotonic() + 4.0
-        while time.monotonic() < end:
-            joystick(st, z=500)  # centre: hold depth
-            held.append(st.wait_for("LOCAL_POSITION_NED").z)
+        fly_stick(st, 0, 15.0)
+        held = fly_stick(st, 500, 20.0)  # centre: hold depth
         settled = held[len(held) // 2 :]
         assert held[-1] > 0.05  # it went down
         assert max(settled) - min(settled) < 0.03  # and holds (measured ≈ 0.01 m)
