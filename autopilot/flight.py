@@ -15,7 +15,7 @@ the same performance indices bit for bit.
 ``plant`` replaces the vehicle file's plant truth (a member of a plant family); the autopilot
 keeps believing its own configuration.
 
-The loop is :class:`LockstepLoop` (:func:`fly_lockstep` runs it to the end), the only one:
+The loop is :class:`LockstepLoop` (``run`` flies it to the end), the only one:
 whatever else flies in lockstep in one process (the fault tests with a ground station, the tether
 tests behind link faults, the link fuzzer) extends it through its keyword-only options — the
 tether's faults (``sitl.linkfaults``) inside the emulated firmware, the service's
@@ -185,8 +185,8 @@ def _stay_disarmed(_vehicle: Vehicle, _now_s: float) -> None:
 
 
 class LockstepLoop:
-    """The lockstep loop itself, one sample period per :meth:`period`: :func:`fly_lockstep` runs
-    it to the end; a driver that acts between periods (the link fuzzer, a stateful test) calls it.
+    """The lockstep loop itself, one sample period per :meth:`period`: :meth:`run` flies it to
+    the end; a driver that acts between periods (the link fuzzer, a stateful test) calls it.
 
     ``start`` is called after a step while the vehicle is disarmed and its depth calibrated
     (``None``: never, whoever drives the flight arms it); the flight ends once the mission time
@@ -301,39 +301,12 @@ class LockstepLoop:
         emu.step()
         return False
 
-
-def fly_lockstep(
-    vehicle: Vehicle,
-    sim: Simulator,
-    *,
-    periods: int,
-    watchdog_s: float,
-    start: Callable[[Vehicle, float], None] | None = arm_and_start_mission,
-    until_mission_s: float | None = None,
-    link_faults: LinkFaults | None = None,
-    ground: GroundSink | None = None,
-    on_step: Sequence[StepHook] = (),
-    on_period: PeriodHook | None = None,
-    tap: LinkTap | None = None,
-) -> Lockstep:
-    """At most ``periods`` sample periods of ``sim`` flown by ``vehicle``: :class:`LockstepLoop`
-    run until the flight is over; the options are its own."""
-    loop = LockstepLoop(
-        vehicle,
-        sim,
-        watchdog_s=watchdog_s,
-        start=start,
-        until_mission_s=until_mission_s,
-        link_faults=link_faults,
-        ground=ground,
-        on_step=on_step,
-        on_period=on_period,
-        tap=tap,
-    )
-    for _ in range(periods):
-        if loop.period():
-            break
-    return loop.flight
+    def run(self, periods: int) -> Lockstep:
+        """At most ``periods`` sample periods, until the flight is over; the flight's pieces."""
+        for _ in range(periods):
+            if self.period():
+                break
+        return self.flight
 
 
 def fly_scenario(
@@ -354,7 +327,7 @@ def fly_scenario(
 
     ``link_faults``: the tether (default: the scenario's ``link_faults`` events seeded with
     ``seed``, as ``autopilot-sitl --scenario`` builds it; none for a clean one); ``ground``,
-    ``on_step`` and ``on_period`` as in :func:`fly_lockstep`.
+    ``on_step`` and ``on_period`` as in :class:`LockstepLoop`.
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     truth = plant if plant is not None else config.plant
@@ -377,17 +350,16 @@ def fly_scenario(
     rec = TraceRecorder(lambda: vehicle) if trace else None
     if rec is not None:
         hooks.insert(0, lambda _flight, r, _now: rec(r))
-    fly_lockstep(
+    LockstepLoop(
         vehicle,
         sim,
-        periods=round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz),
         watchdog_s=5.0,
         until_mission_s=sc.duration_s,
         link_faults=link_faults,
         ground=ground,
         on_step=hooks,
         on_period=on_period,
-    )
+    ).run(round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz))
     completed = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
     return FlightResult(
         scenario=sc.name,

@@ -301,7 +301,7 @@ def capture_corpus(seconds: float = 8.0, seed: int = 1) -> Corpus:
     """Fly the paper's reference mission in lockstep for ``seconds`` of plant time
     (``autopilot.flight.LockstepLoop``, what ``fly_scenario`` flies) and keep every frame each
     side sent, the copies a noisy tether carries included."""
-    from autopilot.flight import fly_lockstep, scenario_mission
+    from autopilot.flight import scenario_mission
     from sitl.scenarios import get_scenario
 
     cfg = vehicle_config()
@@ -310,13 +310,12 @@ def capture_corpus(seconds: float = 8.0, seed: int = 1) -> Corpus:
         cfg.plant, seed=seed, eta0=[0, 0, sc.initial_depth_m, 0, 0, math.radians(sc.initial_yaw_deg)]
     )
     sides: dict[str, list[bytes]] = {"up": [], "down": []}
-    fly_lockstep(
+    LockstepLoop(
         Vehicle(cfg, mission=scenario_mission(sc)),
         sim,
-        periods=round(seconds / SAMPLE_PERIOD_S),
         watchdog_s=5.0,
         tap=lambda side, data: sides[side].extend(split_frames(data)),
-    )
+    ).run(round(seconds / SAMPLE_PERIOD_S))
     return Corpus(tuple(sides["up"]), tuple(sides["down"]))
 
 

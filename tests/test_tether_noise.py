@@ -3,7 +3,7 @@
 Every byte goes through the real codecs both ways (``FirmwareLink`` / ``TopsideLink``, pymavlink
 underneath) and through the seeded wire of ``sitl.linkfaults``; the topside is the vehicle with
 its ground-station side (failsafes, link quality, STATUSTEXT, SYS_STATUS), clocked by plant
-time: ``autopilot.flight.fly_lockstep``, the loop ``fly_scenario`` flies a scenario with. Each test is one
+time: ``autopilot.flight.LockstepLoop``, the loop ``fly_scenario`` flies a scenario with. Each test is one
 row of the fault matrix in docs/reliability.md ("Link faults").
 
 The vehicle is calibrated where it starts, 0.3 m down, arms and holds depth (DEPTH_HOLD) there;
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from autopilot.config import load_vehicle
-from autopilot.flight import Lockstep, fly_lockstep
+from autopilot.flight import Lockstep, LockstepLoop
 from autopilot.gcs.base import Send
 from autopilot.gcs.failsafe import FailsafeKind
 from autopilot.gcs.modes import Mode
@@ -122,16 +122,15 @@ def fly_depth_hold(
         flight.applying.append(f.emulator.applying)
         return now - hold_start >= hold_s
 
-    done = fly_lockstep(
+    done = LockstepLoop(
         Vehicle(VEHICLE),
         sim,
-        periods=round((hold_s + 5.0) * plant.sensors.rate_hz),
         watchdog_s=ap.firmware_watchdog_s,
         start=start,
         link_faults=faults,
         ground=sent,
         on_period=period,
-    )
+    ).run(round((hold_s + 5.0) * plant.sensors.rate_hz))
     flight.emulator = done.emulator
     flight.lockstep_timeouts = done.lockstep_timeouts  # the pty path would wait watchdog_s in each
     flight.armed_at_end = done.vehicle.armed and done.vehicle.mode == Mode.DEPTH_HOLD

@@ -1,6 +1,6 @@
 """The thruster check: each thruster spun in turn, disarmed, judged by its current rise.
 
-Flown in lockstep (``autopilot.flight.fly_lockstep`` with the service's ``GroundStation``
+Flown in lockstep (``autopilot.flight.LockstepLoop`` with the service's ``GroundStation``
 attached) on leonard at the surface, seed 1: the ground station's COMMAND_LONG MAV_CMD_USER_1
 goes in as a real MAVLink 2 frame once the depth is calibrated and the firmware has reported a
 current; every STATUSTEXT, COMMAND_ACK and PARAM_VALUE comes back decoded from its frame.
@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from autopilot.config import load_vehicle
 from autopilot.core import StepResult
-from autopilot.flight import Lockstep, fly_lockstep
+from autopilot.flight import Lockstep, LockstepLoop
 from autopilot.gcs.base import Send
 from autopilot.thruster_check import CheckSettings, ThrusterCheck
 from autopilot.vehicle import Vehicle
@@ -114,16 +114,15 @@ def fly_check(
         return bool(end_s) and now >= end_s[0] + after_s
 
     sim = Simulator(LEONARD.plant, seed=seed, eta0=[0.0] * 6, events=faults)
-    flight = fly_lockstep(
+    flight = LockstepLoop(
         Vehicle(LEONARD),
         sim,
-        periods=round(60.0 * LEONARD.plant.sensors.rate_hz),
         watchdog_s=LEONARD.autopilot.firmware_watchdog_s,
         start=start,
         ground=decode,
         on_step=(step,),
         on_period=period,
-    )
+    ).run(round(60.0 * LEONARD.plant.sensors.rate_hz))
     out.applied_at_end = flight.emulator.applying
     out.outputs_at_end = tuple(float(x) for x in flight.emulator.outputs_us)
     out.health = tuple(float(x) for x in flight.vehicle.core.health)
