@@ -168,7 +168,8 @@ def test_a_resumed_study_keeps_the_ranges_it_was_widened_to() -> None:
 def test_the_extension_must_keep_lambda_off_its_bound_and_the_papers_law_need_not() -> None:
     import optuna
 
-    assert LAMBDA_AT_MAX_SHARE == {("raci", "z"): 0.2}  # the bar, and only for the extension
+    # the bar (Λ_z), the same for yaw, and only for the extension
+    assert LAMBDA_AT_MAX_SHARE == {("raci", "z"): 0.2, ("raci", "yaw"): 0.2}
     rows = [
         {"scenario": "S2", "z_lambda_at_max": "0.5"},
         {"scenario": "S1-C1", "z_lambda_at_max": "0.1"},
@@ -176,6 +177,12 @@ def test_the_extension_must_keep_lambda_off_its_bound_and_the_papers_law_need_no
         {"scenario": "paper-reference", "z_lambda_at_max": ""},  # a law without Λ: no figure
     ]
     assert _lambda_at_max(rows, "z") == pytest.approx(0.3)
+    yaw_rows = [
+        {"scenario": "S1-C2", "yaw_lambda_at_max": "0.9"},
+        {"scenario": "S2", "yaw_lambda_at_max": "0.5"},
+        {"scenario": "S1-C1", "yaw_lambda_at_max": "1.0"},  # not a yaw scenario: not counted
+    ]
+    assert _lambda_at_max(yaw_rows, "yaw") == pytest.approx(0.7)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study()
     for value, lam_excess in ((0.1, 0.05), (0.2, -0.1), (0.3, None)):
