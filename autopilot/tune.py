@@ -62,12 +62,13 @@ AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
 }
 BUDGET_FRACTION = 0.4
 """Mean |τ| allowed beyond the static need, as a fraction of the axis' authority (every law)."""
-LAMBDA_AT_MAX_SHARE = {("raci", "z"): 0.2, ("raci", "yaw"): 0.2}
+LAMBDA_AT_MAX_SHARE = {("raci", "z"): 0.2}
 """The largest mean share of a training flight that Λ may sit at Λ* (controller, axis): a law
 whose adaptive gain rests on its bound is a fixed-gain law, so for the extension that exists to
-adapt, a trial above it is infeasible, in depth (the issue's bar: Λ_z at Λ* < 20 % of S2) and
-in yaw alike. Not for ``rac``: the paper's law is flown as it is, and that it pins is the
-finding."""
+adapt, a trial above it is infeasible (the issue's bar: Λ_z at Λ* < 20 % of S2). Not for
+``rac``: the paper's law is flown as it is, and that it pins is the finding. Not for yaw: on
+the BlueROV2 Heavy no RACI yaw trial of 48 met both the energy budget and this share (the 4
+with Λ_ψ off its bound used 2.8–6.7 × the budget; docs/robustness.md)."""
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
 WIDENING_ROUNDS = 4

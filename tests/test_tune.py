@@ -168,8 +168,7 @@ def test_a_resumed_study_keeps_the_ranges_it_was_widened_to() -> None:
 def test_the_extension_must_keep_lambda_off_its_bound_and_the_papers_law_need_not() -> None:
     import optuna
 
-    # the bar (Λ_z), the same for yaw, and only for the extension
-    assert LAMBDA_AT_MAX_SHARE == {("raci", "z"): 0.2, ("raci", "yaw"): 0.2}
+    assert LAMBDA_AT_MAX_SHARE == {("raci", "z"): 0.2}  # the bar, and only for the extension
     rows = [
         {"scenario": "S2", "z_lambda_at_max": "0.5"},
         {"scenario": "S1-C1", "z_lambda_at_max": "0.1"},
