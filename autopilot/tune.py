@@ -414,10 +414,11 @@ def _search(
     widened = [w for st in studies.values() for w in st.study.user_attrs.get("widened", [])]
     for a, st in studies.items():
         best = _best_trial(st.study)
+        share_cap = LAMBDA_AT_MAX_SHARE.get((controller, a))
         if best is None:
+            also = "" if share_cap is None else f" with Λ at Λ* at most {share_cap:.0%} of the time"
             raise TuneError(
-                f"no trial met the energy budget (and, for {controller} {a}, Λ off its bound) for axis {a};"
-                " run more --trials (the study resumes)"
+                f"no trial met the energy budget{also} for axis {a}; run more --trials (the study resumes)"
             )
         result_gains[a] = _full_gains(controller, config, a, best.params)
         axes_record[a] = {
@@ -426,7 +427,7 @@ def _search(
             "energy_excess": best.user_attrs["energy_excess"],
             **(
                 {"lambda_at_max": best.user_attrs["lambda_at_max"], "lambda_at_max_cap": share_cap}
-                if (share_cap := LAMBDA_AT_MAX_SHARE.get((controller, a))) is not None
+                if share_cap is not None
                 else {}
             ),
             "allowance_beyond_static": st.cap,
