@@ -261,6 +261,11 @@ def _robustness_commands(sub: Any) -> None:
     )
     tu.add_argument("--apply", action="store_true", help="write the tuned gains into the vehicle file")
     tu.add_argument("--doc", metavar="PATH", help="regenerate this tuning doc from every record in --out")
+    tu.add_argument(
+        "--from-scratch",
+        action="store_true",
+        help="do not make the vehicle file's gains the first trial of a new study",
+    )
     _workers_options(tu)
 
     re_ = sub.add_parser(

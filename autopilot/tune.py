@@ -90,6 +90,9 @@ SPACES: dict[str, Space] = {
         "mu": (0.001, 0.2, True, "1"),
         "lambda_min": (0.01, 1.0, True, "A"),
         "Lambda_max": (0.2, 10.0, True, "A"),
+        # Λ(0), the gain each flight starts from: a gain of the law (the paper's Table II gives
+        # it apart from λ), searched like the others; a drawn Λ(0) above Λ* starts at Λ*
+        "Lambda0": (0.01, 10.0, True, "A"),
     },
     # RACI: the RAC's gains, and its bias rate and leakage
     "raci": {},
@@ -123,9 +126,6 @@ SPACES["raci"] = {
     "Gamma_b": (0.05, 100.0, True, "A"),
     "leak": (0.005, 5.0, True, "1"),
 }
-TIED = {"rac": {"Lambda0": "lambda_min"}, "raci": {"Lambda0": "lambda_min"}}
-"""Parameters set from a searched one: Λ(0) = λ (every flight starts at the floor). A drawn λ
-above the drawn Λ* is lowered to Λ* (the law needs λ ≤ Λ*)."""
 FIXED = {"raci": {"bias_max": ("A", 1.0)}}
 """Bounds that are physics, not gains: |d̂| ≤ the axis' authority."""
 
@@ -152,6 +152,26 @@ def space_for(controller: str, config: VehicleConfig, axis: str) -> dict[str, Bo
         k = A if unit == "A" else 1.0
         out[name] = Bounds(lo * k, hi * k, log)
     return out
+
+
+def file_start(
+    controller: str, config: VehicleConfig, axis: str, bounds: dict[str, Bounds]
+) -> dict[str, float]:
+    """The vehicle file's gains for ``controller`` on ``axis``, as the searched parameters: the
+    first trial of a new study. A value outside its range widens that side (``WIDEN`` beyond the
+    value), so that the trial is the file's gains exactly and does not sit on an edge."""
+    params = getattr(config.autopilot, controller).get(axis)
+    if params is None:
+        raise TuneError(f"{config.path}: no {controller} gains for axis {axis} to start the search from")
+    start = {}
+    for name, b in bounds.items():
+        v = float(getattr(params, name))
+        if v < b.low:
+            b.low = v / WIDEN
+        elif v > b.high:
+            b.high = v * WIDEN
+        start[name] = v
+    return start
 
 
 def run_energy_cap(config: VehicleConfig, axis: str, row: Mapping[str, Any]) -> float:
@@ -219,9 +239,10 @@ def _full_gains(
 ) -> dict[str, float]:
     gains = dict(values)
     if "lambda_min" in gains and "Lambda_max" in gains:
-        gains["lambda_min"] = min(gains["lambda_min"], gains["Lambda_max"])  # λ ≤ Λ* (Remark 2)
-    for tied, src in TIED.get(controller, {}).items():
-        gains[tied] = gains[src]
+        # λ ≤ Λ* and Λ(0) ≤ Λ* (Remark 2): a drawn value above the drawn Λ* is lowered to it
+        for name in ("lambda_min", "Lambda0"):
+            if name in gains:
+                gains[name] = min(gains[name], gains["Lambda_max"])
     A = axis_authority(config.thrusters, AXES.index(axis))
     for name, (unit, k) in FIXED.get(controller, {}).items():
         gains[name] = k * (A if unit == "A" else 1.0)
@@ -264,9 +285,13 @@ def _search(
     sampler_seed: int = 0,
     progress: bool = True,
     axes: Sequence[str] = ("z", "yaw"),
+    start_from_file: bool = True,
     pool: Any = None,
 ) -> dict[str, Any]:
-    """The search itself, on ``pool`` (local) or at ``scheduler`` (Dask)."""
+    """The search itself, on ``pool`` (local) or at ``scheduler`` (Dask).
+
+    ``start_from_file``: a new study's first trial is the vehicle file's gains for the law
+    (:func:`file_start`), so that a search never ends worse than what the file had."""
     try:
         import optuna
     except ImportError:
@@ -324,6 +349,8 @@ def _search(
             )
         bounds = space_for(controller, config, a)
         resumed_bounds(study, bounds)
+        if start_from_file and not study.trials:
+            study.enqueue_trial(file_start(controller, config, a, bounds))
         studies[a] = AxisStudy(a, study, bounds, cap, nominal[a])
 
     def objective_rows(
@@ -460,7 +487,8 @@ def _search(
         "budget_fraction": BUDGET_FRACTION,
         "sampler": f"optuna TPE (seed {sampler_seed}), "
         + ", ".join(f"{n} trials for {a}" for a, n in n_trials.items())
-        + " (widening rounds included)",
+        + " (widening rounds included)"
+        + (", the first the vehicle file's gains" if start_from_file else ""),
         "widened": widened,
         "gains": result_gains,
         "axes": axes_record,
@@ -570,7 +598,9 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "Γ = 20 lets Λ climb by ~1 N/s, far too slowly for 9 N of floatability, and β = 0.1 gives the",
         "yaw surface a 10 s time constant. The paper's Section V-C steps (μ above the σ noise, Γ raised",
         "while watching the error, β for the convergence rate) are what the search below automates;",
-        "Λ(0) is tied to λ (every flight starts at the floor) and γ = 0.15 is kept.",
+        "Λ(0), the gain each flight starts from, is searched apart from λ as Table II gives it (it was",
+        "tied to λ until 2026-12-16: every flight then started at the floor, a low gain that the noise",
+        "raised over tens of seconds), and γ = 0.15 is kept.",
         "",
         "Not searched here: the estimator (`estimation.depth_accel_hz` 0.6 Hz, chosen earlier for the",
         "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), the roll and pitch gains (passively stable axes, no",
@@ -591,7 +621,7 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         for axis, a in rec["axes"].items():
             for name, value in rec["gains"][axis].items():
                 b = a["bounds"].get(name)
-                rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}" if b else "fixed/tied"
+                rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}" if b else "fixed"
                 edge = a["edges"].get(name) or ""
                 out.append(f"| {axis} | {name} | {_fmt(float(value))} | {rng} | {edge} |")
         out += [
@@ -668,6 +698,7 @@ def cli(args: Any) -> int:
             workers=None if args.workers is None else int(args.workers),
             scheduler=args.scheduler,
             progress=not args.quiet,
+            start_from_file=not args.from_scratch,
         )
     except TuneError as exc:
         print(f"autopilot: error: {exc}", file=sys.stderr)

@@ -18,8 +18,10 @@ from autopilot.tune import (
     TRAIN_SEED,
     Bounds,
     _best_trial,
+    _full_gains,
     _lambda_at_max,
     apply_to_vehicle_file,
+    file_start,
     gains_block,
     on_edge,
     resumed_bounds,
@@ -97,6 +99,14 @@ def test_a_tiny_search_writes_a_record_a_gains_block_and_the_doc(
             assert lo <= value <= hi
         assert record["axes"][axis]["energy_excess"] <= 0.0  # the winner meets the budget
         assert "check" in record["axes"][axis]
+    # a new study's first trial is the vehicle file's gains, exactly
+    for axis in ("z", "yaw"):
+        first = next(h for h in record["history"] if h["axis"] == axis and h["trial"] == 0)
+        file_gains = LEONARD.autopilot.smc[axis]
+        assert {n: first[n] for n in ("K", "beta", "sigma0")} == {
+            n: getattr(file_gains, n) for n in ("K", "beta", "sigma0")
+        }
+    assert "the first the vehicle file's gains" in record["sampler"]
     block = gains_block(record, LEONARD)
     assert block.startswith("  smc:") and f"K: {record['gains']['z']['K']:.4g}" in block
     # written into a copy of the vehicle file, it loads and flies with the new gains
@@ -188,3 +198,25 @@ def test_the_extension_must_keep_lambda_off_its_bound_and_the_papers_law_need_no
         attrs = {"energy_excess": -0.5, **({} if lam_excess is None else {"lambda_excess": lam_excess})}
         study.add_trial(optuna.trial.create_trial(value=value, user_attrs=attrs))
     assert _best_trial(study).value == 0.2  # the best score had Λ at its bound too long
+
+
+def test_the_search_starts_from_the_file_and_widens_a_range_that_does_not_hold_it() -> None:
+    bounds = space_for("pid", LEONARD, "z")
+    pid_z = LEONARD.autopilot.pid["z"]
+    high = bounds["kp"].high
+    start = file_start("pid", LEONARD, "z", bounds)
+    assert start == {n: getattr(pid_z, n) for n in bounds}
+    for name, b in bounds.items():  # every file gain lies inside its range, off its edges
+        assert b.low < start[name] < b.high and on_edge(start[name], b) is None
+    narrow = {"kp": Bounds(pid_z.kp * 2.0, high, True)}
+    assert file_start("pid", LEONARD, "z", narrow)["kp"] == pid_z.kp
+    assert narrow["kp"].low == pytest.approx(pid_z.kp / 3.0)  # widened, WIDEN beyond the file's value
+
+
+def test_lambda0_is_searched_apart_from_lambda_and_never_starts_above_its_bound() -> None:
+    for law in ("rac", "raci"):
+        assert "Lambda0" in space_for(law, LEONARD, "z")
+        g = _full_gains(law, LEONARD, "z", {"lambda_min": 5.0, "Lambda_max": 100.0, "Lambda0": 40.0})
+        assert (g["lambda_min"], g["Lambda0"]) == (5.0, 40.0)  # Λ(0) apart from λ, as Table II has it
+        g = _full_gains(law, LEONARD, "z", {"lambda_min": 150.0, "Lambda_max": 100.0, "Lambda0": 300.0})
+        assert (g["lambda_min"], g["Lambda0"]) == (100.0, 100.0)  # both lowered to the drawn Λ*
