@@ -621,7 +621,10 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         for axis, a in rec["axes"].items():
             for name, value in rec["gains"][axis].items():
                 b = a["bounds"].get(name)
-                rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}" if b else "fixed"
+                if b:
+                    rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}"
+                else:  # a record from before Λ(0) was searched had it tied to λ
+                    rng = "tied to λ" if name == "Lambda0" else "fixed"
                 edge = a["edges"].get(name) or ""
                 out.append(f"| {axis} | {name} | {_fmt(float(value))} | {rng} | {edge} |")
         out += [
