@@ -81,45 +81,45 @@ autopilot:
   rac:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
-    z:     {Lambda0: 6.148, Gamma: 10651, sigma0: 16.44, mu: 0.003103, gamma: 0.15, lambda_min: 6.148, beta: 1.534, Lambda_max: 111.8, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 2.24, Gamma: 9129, sigma0: 14.18, mu: 0.004525, gamma: 0.15, lambda_min: 16.85, beta: 1.744, Lambda_max: 113, delta: 0.015, epsilon: 0}
     roll:  {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
     pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
-    yaw:   {Lambda0: 24.03, Gamma: 42.71, sigma0: 3.669, mu: 0.001751, gamma: 0.15, lambda_min: 24.03, beta: 3.06, Lambda_max: 24.03, delta: 0.015, epsilon: 0}
+    yaw:   {Lambda0: 54.36, Gamma: 51.89, sigma0: 1.109, mu: 0.003244, gamma: 0.15, lambda_min: 18.82, beta: 3.023, Lambda_max: 58.36, delta: 0.015, epsilon: 0}
   raci:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
-    z:     {Lambda0: 14.65, Gamma: 443.6, sigma0: 8.048, mu: 0.006301, gamma: 0.15, lambda_min: 14.65, beta: 0.9818, Lambda_max: 296.3, delta: 0.015, epsilon: 0, Gamma_b: 303, bias_max: 49.8, leak: 0.01398}
+    z:     {Lambda0: 7.534, Gamma: 390, sigma0: 7.469, mu: 0.00491, gamma: 0.15, lambda_min: 3.74, beta: 1.399, Lambda_max: 381.8, delta: 0.015, epsilon: 0, Gamma_b: 560.3, bias_max: 49.8, leak: 0.008628}
     roll:  {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 13.28, bias_max: 6.64, leak: 0.2}
     pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
-    yaw:   {Lambda0: 6.982, Gamma: 36.33, sigma0: 3.819, mu: 0.003446, gamma: 0.15, lambda_min: 6.982, beta: 1.895, Lambda_max: 35.82, delta: 0.015, epsilon: 0, Gamma_b: 61.84, bias_max: 9.628, leak: 0.05353}
+    yaw:   {Lambda0: 11.77, Gamma: 188.9, sigma0: 1.658, mu: 0.004589, gamma: 0.15, lambda_min: 5.092, beta: 2.476, Lambda_max: 48.46, delta: 0.015, epsilon: 0, Gamma_b: 46.34, bias_max: 9.628, leak: 0.09398}
   pid:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     y:     {kp: 40, ki: 2, kd: 30, i_max: 10}
-    z:     {kp: 1186, ki: 358.2, kd: 754.8, i_max: 111.1}
+    z:     {kp: 1340, ki: 685, kd: 1289, i_max: 124}
     roll:  {kp: 10, ki: 0, kd: 2, i_max: 2}
     pitch: {kp: 10, ki: 0, kd: 2, i_max: 2}
     yaw:   {kp: 180.2, ki: 1.507, kd: 50, i_max: 1.182}
   npdgb:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
-    z:     {kp: 2372, kd: 1111, sat_p: 47.73, sat_d: 42.53}
+    z:     {kp: 3368, kd: 807.2, sat_p: 69.02, sat_d: 121.9}
     roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
     pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
-    yaw:   {kp: 88.22, kd: 33.27, sat_p: 16.44, sat_d: 4.192}
+    yaw:   {kp: 91.97, kd: 45.82, sat_p: 21.9, sat_d: 7.829}
   smc:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
-    z:     {K: 175.6, beta: 4.185, sigma0: 4.655}
+    z:     {K: 214.6, beta: 1.835, sigma0: 6.164}
     roll:  {K: 1, beta: 1, sigma0: 10}
     pitch: {K: 1, beta: 1, sigma0: 10}
-    yaw:   {K: 94.76, beta: 3.136, sigma0: 0.6155}
+    yaw:   {K: 106.2, beta: 3.732, sigma0: 0.4311}
   ardusub:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 33.2}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 16.6}
-    z:     {pos_p: 1.34, accel_max: 1, vel_p: 9.504, vel_i: 2.27, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.229, acc_i: 0.1808, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}
+    z:     {pos_p: 1.228, accel_max: 1, vel_p: 6.94, vel_i: 5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.522, acc_i: 0.2629, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}
     roll:  {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 6.64}
     pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 7.47}
-    yaw:   {pos_p: 3.034, accel_max: 2.094, vel_p: 6.642, vel_i: 1.972, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.0101, acc_i: 0.03463, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
+    yaw:   {pos_p: 3.334, accel_max: 2.094, vel_p: 8.466, vel_i: 0.1997, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.006585, acc_i: 0.005139, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05

@@ -34,17 +34,17 @@ def rmse(controller: str, scenario: str, axis: str) -> float:
     return v
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 1.0), ("raci", 3.5)])  # measured 0.90, 3.30 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.7), ("raci", 0.75)])  # measured 0.60, 0.65 s
 def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
-    """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s. Held by
-    ``rac``; not by ``raci``, whose Λ_z is kept off its bound (docs/results.md): 3.3 s."""
+    """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s: within
+    2 cm again 0.40/0.05/0.60 s after each push's end (``rac``), 0.65/0.20/0.65 s (``raci``)."""
     r = flight(law, "S1-C1")
     assert r.trace is not None
     times = recovery_times_s(r.trace, get_scenario("S1-C1").disturbance_times_s, 0.02)
     assert len(times) == 3 and max(times) <= limit_s, times
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.1), ("raci", 0.5)])  # measured 0, 0.40 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.1), ("raci", 0.1)])  # measured 0, 0 s
 def test_s1c2_each_yaw_push_is_rejected(law: str, limit_s: float) -> None:
     r = flight(law, "S1-C2")
     assert r.trace is not None
@@ -54,7 +54,7 @@ def test_s1c2_each_yaw_push_is_rejected(law: str, limit_s: float) -> None:
     assert max(times) <= limit_s, times
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 1.7), ("raci", 1.65)])  # measured 1.55, 1.50 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 1.7), ("raci", 1.55)])  # measured 1.55, 1.40 s
 def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> None:
     """Paper: yaw converges from −40° within ~2 s (into ±2°, and stays)."""
     r = flight(law, "S2")
@@ -65,26 +65,26 @@ def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> Non
 def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> None:
     """The finding this project fixes: in S2 the paper's law sits at Λ* (within 1 %: measured
     99 % of the flight) and never closes the depth error; RACI's bias takes the floatability, its
-    depth error enters ±2 cm within 3.5 s and stays, and Λ_z is never at Λ* (the bar is < 20 %
+    depth error enters ±2 cm within 2.5 s and stays, and Λ_z is never at Λ* (the bar is < 20 %
     of the time; the tuner refuses gains that keep it there, autopilot/tune.py): its mean is
-    29 % of Λ* (docs/results.md)."""
+    25 % of Λ* (docs/results.md)."""
     rac, raci = flight("rac", "S2"), flight("raci", "S2")
     assert rac.trace is not None and raci.trace is not None
     lam_rac = LEONARD.autopilot.rac["z"].Lambda_max
     lam_raci = LEONARD.autopilot.raci["z"].Lambda_max
     assert rac.trace.fraction_at(0, lam_rac) >= 0.96
     assert raci.trace.fraction_at(0, lam_raci) <= 0.05
-    assert convergence_time_s(raci.trace, 0, 0.02) <= 3.8
-    assert rmse("raci", "S2", "z") <= 0.0099  # measured 0.0090 m; RAC 0.0146 m
+    assert convergence_time_s(raci.trace, 0, 0.02) <= 2.8
+    assert rmse("raci", "S2", "z") <= 0.0068  # measured 0.0062 m; RAC 0.0146 m
 
 
 def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
     """Paper: RAC cuts S2 depth RMSE to 0.35 of NPDGB's with 0.74 of its depth energy. Here
-    RACI's ratio is 0.66 (RAC's 1.08: the paper's law loses to NPDGB here); the energy is not
-    cut (0.98): holding 36 N of floatability for 60 s is most of it whatever the law
+    RACI's ratio is 0.66 (RAC's 1.58: the paper's law loses to NPDGB here); the energy is not
+    cut (0.97): holding 36 N of floatability for 60 s is most of it whatever the law
     (docs/results.md)."""
-    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.72
-    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.15
+    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.70
+    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.65
     e = {c: flight(c, "S2").axes["z"]["energy"] for c in ("raci", "npdgb")}
     assert e["raci"] is not None and e["npdgb"] is not None
     assert e["raci"] / e["npdgb"] <= 1.0
@@ -93,7 +93,7 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
 @pytest.mark.parametrize(
     ("law", "scenario", "axis", "ratio"),
     [
-        ("rac", "S1-C1", "z", 0.78),  # measured 0.74 of the best baseline (PID)
+        ("rac", "S1-C1", "z", 0.98),  # measured 0.955 of the best baseline (SMC)
     ],
 )
 def test_where_the_adaptive_law_beats_every_tuned_baseline(
@@ -106,18 +106,18 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 @pytest.mark.parametrize(
     ("scenario", "axis", "ratio"),
     [
-        ("paper-reference", "z", 2.1),  # measured 1.98: NPDGB 2.5 mm against RACI 4.9 mm
-        ("S1-C1", "z", 1.22),  # 1.17: PID 0.0333 m against 0.0388 m
-        ("S2", "z", 2.15),  # 2.03: ArduSub's cascade 4.4 mm against 9.0 mm
-        ("paper-reference", "yaw", 1.06),  # 1.03: PID
-        ("S1-C2", "yaw", 1.06),  # 1.03: ArduSub's cascade
-        ("S2", "yaw", 1.04),  # 1.02: NPDGB
+        ("paper-reference", "z", 1.52),  # measured 1.46: NPDGB 2.6 mm against RACI 3.7 mm
+        ("S1-C1", "z", 1.47),  # 1.41: SMC 0.0266 m against 0.0374 m
+        ("S2", "z", 1.56),  # 1.50: ArduSub's cascade 4.1 mm against 6.2 mm
+        ("paper-reference", "yaw", 1.03),  # 1.001: SMC
+        ("S1-C2", "yaw", 1.04),  # 1.009: ArduSub's cascade
+        ("S2", "yaw", 1.03),  # 1.003: NPDGB
     ],
 )
 def test_the_comparisons_raci_loses_on_the_nominal_vehicle(scenario: str, axis: str, ratio: float) -> None:
     """Reported, not hidden: with every law searched by the same `autopilot tune` (48 trials and
-    its widening rounds) and RACI's Λ_z kept off its bound, RACI loses every nominal comparison
-    to the best baseline, by the measured ratios in the comments (docs/results.md). Pinned so
-    that a change that widens a loss fails."""
+    its widening rounds, then 48 more started from that winner) and RACI's Λ_z kept off its
+    bound, RACI loses every nominal comparison to the best baseline, by the measured ratios in
+    the comments (docs/results.md). Pinned so that a change that widens a loss fails."""
     best = min(rmse(b, scenario, axis) for b in BASELINES)
     assert rmse("raci", scenario, axis) <= ratio * best

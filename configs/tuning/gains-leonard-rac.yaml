@@ -1,7 +1,7 @@
   rac:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
-    z:     {Lambda0: 6.148, Gamma: 10651, sigma0: 16.44, mu: 0.003103, gamma: 0.15, lambda_min: 6.148, beta: 1.534, Lambda_max: 111.8, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 2.24, Gamma: 9129, sigma0: 14.18, mu: 0.004525, gamma: 0.15, lambda_min: 16.85, beta: 1.744, Lambda_max: 113, delta: 0.015, epsilon: 0}
     roll:  {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
     pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
-    yaw:   {Lambda0: 24.03, Gamma: 42.71, sigma0: 3.669, mu: 0.001751, gamma: 0.15, lambda_min: 24.03, beta: 3.06, Lambda_max: 24.03, delta: 0.015, epsilon: 0}
+    yaw:   {Lambda0: 54.36, Gamma: 51.89, sigma0: 1.109, mu: 0.003244, gamma: 0.15, lambda_min: 18.82, beta: 3.023, Lambda_max: 58.36, delta: 0.015, epsilon: 0}

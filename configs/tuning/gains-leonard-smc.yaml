@@ -1,7 +1,7 @@
   smc:  # autopilot tune, 2026-12-16: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
-    z:     {K: 175.6, beta: 4.185, sigma0: 4.655}
+    z:     {K: 214.6, beta: 1.835, sigma0: 6.164}
     roll:  {K: 1, beta: 1, sigma0: 10}
     pitch: {K: 1, beta: 1, sigma0: 10}
-    yaw:   {K: 94.76, beta: 3.136, sigma0: 0.6155}
+    yaw:   {K: 106.2, beta: 3.732, sigma0: 0.4311}
