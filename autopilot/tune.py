@@ -585,6 +585,8 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "record gives its count per axis). The",
         "figures we report (docs/results.md,",
         "`autopilot report`) are on a separate test family (seed 2), never on these plants.",
+        "A record whose first trial was the vehicle file's gains says so: that search went on from",
+        "the gains an earlier search had written, and cannot end with a worse training score.",
         "",
         "## Table II as published, and what it gives here",
         "",
