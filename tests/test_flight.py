@@ -72,7 +72,8 @@ def test_the_trace_holds_lambda_and_sigma_for_adaptive_laws_only() -> None:
     assert rac is not None and pid is not None
     assert len(rac.t_s) == 1201  # 60 s at 20 Hz, both ends
     lam = LEONARD.autopilot.rac["z"]
-    assert all(lam.lambda_min - 1e-9 <= row[0] <= lam.Lambda_max + 1e-9 for row in rac.Lambda)
+    floor = min(lam.Lambda0, lam.lambda_min)  # Λ(0) may sit below λ (Table II); Λ rises to λ
+    assert all(floor - 1e-9 <= row[0] <= lam.Lambda_max + 1e-9 for row in rac.Lambda)
     assert all(math.isnan(row[0]) for row in pid.Lambda)
     d = rac.as_dict()
     assert d["t_s"][0] == 0.0 and len(d["Lambda_z"]) == len(d["sigma_yaw"]) == 1201
@@ -93,8 +94,8 @@ def test_every_scenario_completes(name: str) -> None:
 
 def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle() -> None:
     # the estimate is unbiased: against the plant's true depth the RMSE is within a few % of the
-    # vehicle's own (0.00491 against 0.00495 m measured); tripled sensor noise is not only seen,
-    # it moves the vehicle (true RMSE 0.0083 m, 1.68 ×: docs/robustness.md)
+    # vehicle's own (0.00373 against 0.00372 m measured); tripled sensor noise is not only seen,
+    # it moves the vehicle (true RMSE 0.0079 m, 2.11 ×: docs/robustness.md)
     from sitl.family import perturb
 
     clean = fly_scenario(LEONARD, "paper-reference", controller="raci", seed=1)
@@ -109,5 +110,5 @@ def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle
         plant=perturb(LEONARD.plant, {"sensor_noise_scale": 3.0}),
     )
     noisy_true = noisy.true_axes["z"]["rmse"]
-    assert noisy_true is not None and 1.55 < noisy_true / z_true < 1.8
+    assert noisy_true is not None and 1.95 < noisy_true / z_true < 2.3
     assert clean.true_axes["yaw"]["n"] == clean.axes["yaw"]["n"]

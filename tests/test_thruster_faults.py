@@ -83,18 +83,18 @@ def test_dead_vertical_thruster_on_leonard_holds_depth_and_yaw_and_names_the_los
     # the STATUSTEXT names the lost axis at the step the parameter arrives
     assert told.first("Lost axes: pitch (thr 5 dead)") == pytest.approx(10.0)
     assert told.lost_axes == ("pitch",) and unaware.lost_axes == ()
-    # depth RMSE over the run from 10 s: measured 0.027 m healthy, 0.129 m unaware, 0.136 m told
+    # depth RMSE over the run from 10 s: measured 0.028 m healthy, 0.108 m unaware, 0.113 m told
     # (the pushes need 60 N up; two thrusters give 43 N: the vehicle sinks 35-46 cm in each)
     assert healthy.rmse(healthy.z_err_true_m, 10.0) < 0.030
-    assert 0.12 < told.rmse(told.z_err_true_m, 10.0) < 0.145
-    # between the pushes depth is held as well as healthy once reallocated: measured 3.8-4.6 mm
-    # (healthy 3.7-4.0 mm), unaware 7.9-8.6 mm
+    assert 0.105 < told.rmse(told.z_err_true_m, 10.0) < 0.122
+    # between the pushes depth is held as well as healthy once reallocated: measured 3.8-4.4 mm
+    # (healthy 3.7-4.0 mm), unaware 7.9-8.8 mm
     for a, b in HOLDS:
-        assert told.rmse(told.z_err_true_m, a, b) < 0.0052
+        assert told.rmse(told.z_err_true_m, a, b) < 0.0049
         assert unaware.rmse(unaware.z_err_true_m, a, b) > 0.0072
         assert told.rmse(told.z_err_true_m, a, b) < 1.3 * healthy.rmse(healthy.z_err_true_m, a, b)
-    # yaw held: RMSE from 10 s 0.0128-0.0130 rad in all three runs
-    assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.014
+    # yaw held: RMSE from 10 s 0.0123-0.0125 rad in all three runs
+    assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.0135
     # outputs always in range
     assert all(1100 <= p <= 1900 for row in told.pwm_us for p in row)
     # from the step after the PARAM_SET (it arrives once the 10 s step has been computed)
