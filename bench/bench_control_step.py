@@ -175,7 +175,10 @@ def extract(rev: str, into: Path) -> Path:
         subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", rev], stdout=fh, check=True)
     root = into / "tree"
     with tarfile.open(tar) as tf:
-        tf.extractall(root, filter="data")
+        if hasattr(tarfile, "data_filter"):  # Python ≥ 3.11.4: refuse members that leave root
+            tf.extractall(root, filter="data")
+        else:  # our own `git archive` of our own tree
+            tf.extractall(root)
     return root
 
 
