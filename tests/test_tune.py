@@ -220,3 +220,26 @@ def test_lambda0_is_searched_apart_from_lambda_and_never_starts_above_its_bound(
         assert (g["lambda_min"], g["Lambda0"]) == (5.0, 40.0)  # Λ(0) apart from λ, as Table II has it
         g = _full_gains(law, LEONARD, "z", {"lambda_min": 150.0, "Lambda_max": 100.0, "Lambda0": 300.0})
         assert (g["lambda_min"], g["Lambda0"]) == (100.0, 100.0)  # both lowered to the drawn Λ*
+
+
+def test_a_search_with_no_feasible_trial_names_the_axis_and_the_remedy(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import autopilot.tune as tune_module
+    from autopilot.tune import TuneError
+
+    # a yaw budget of a millionth of the authority: no trial meets it, the file's own gains included
+    monkeypatch.setattr(tune_module, "BUDGET_FRACTION", 1e-6)
+    storage = f"sqlite:///{tmp_path / 'studies.sqlite3'}"
+    with pytest.raises(TuneError, match=r"no trial met the energy budget for axis yaw; run more --trials"):
+        tune(
+            LEONARD,
+            "smc",
+            FAMILY,
+            trials=1,
+            plants=1,
+            storage=storage,
+            workers=1,
+            progress=False,
+            axes=("yaw",),
+        )
