@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -369,7 +370,10 @@ def test_guided_velocity_target(service: Service) -> None:
     assert depth >= start + 0.3
     # the stream stops: the reference comes to rest at most the look-ahead beyond the last target
     seen = _hold_depth(c, depth, 0.3, 3)
-    assert max(seen) - min(seen[-5:]) < 0.3 and abs(seen[-1] - seen[-5]) < 0.03
+    assert max(seen) - min(seen[-5:]) < 0.3
+    # at rest: the last samples' median is where the first ones' was (measured 0–2.3 mm apart).
+    # One sample is noisy: ±5 mm, and once, under a loaded CI run, a single 3 cm spike.
+    assert abs(statistics.median(seen[-4:]) - statistics.median(seen[1:5])) < 0.01, seen
     assert c.wait_for("HEARTBEAT", None, 5.0).custom_mode == MODE_GUIDED
 
 
