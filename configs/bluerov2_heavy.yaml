@@ -84,45 +84,45 @@ autopilot:
   # Leonard's structure, translation gains scaled by the mass ratio
   # (13.5/28 ~ 0.5) and rotation gains by the inertia ratio (~0.25); bounds follow the T200
   # authority (~+-180 N vertical, ~+-34 N*m yaw). tau in N / N*m, earth frame.
-  rac:  # autopilot tune, 2026-12-16: docs/tuning.md
+  rac:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
-    z:     {Lambda0: 2.703, Gamma: 1891, sigma0: 14.77, mu: 0.0053, gamma: 0.15, lambda_min: 2.703, beta: 9.435, Lambda_max: 127.9, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 6.568, Gamma: 925.7, sigma0: 6.092, mu: 0.002903, gamma: 0.15, lambda_min: 7.535, beta: 7.721, Lambda_max: 318.5, delta: 0.015, epsilon: 0}
     roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
     pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
-    yaw:   {Lambda0: 16.49, Gamma: 57.3, sigma0: 0.2373, mu: 0.05722, gamma: 0.05, lambda_min: 16.49, beta: 9.651, Lambda_max: 39.89, delta: 0.015, epsilon: 0}
-  raci:  # autopilot tune, 2026-12-16: docs/tuning.md
+    yaw:   {Lambda0: 31.58, Gamma: 155.2, sigma0: 0.3569, mu: 0.1012, gamma: 0.05, lambda_min: 26.77, beta: 9.964, Lambda_max: 31.58, delta: 0.015, epsilon: 0}
+  raci:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     z:     {Lambda0: 87.95, Gamma: 2678, sigma0: 14.25, mu: 0.008822, gamma: 0.15, lambda_min: 87.95, beta: 5.894, Lambda_max: 141.9, delta: 0.015, epsilon: 0, Gamma_b: 707.4, bias_max: 159.6, leak: 0.5606}
     roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 69.6, bias_max: 34.8, leak: 0.2}
     pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 38.4, bias_max: 19.2, leak: 0.2}
-    yaw:   {Lambda0: 11.04, Gamma: 29.33, sigma0: 0.8352, mu: 0.002365, gamma: 0.05, lambda_min: 11.04, beta: 4.745, Lambda_max: 27.97, delta: 0.015, epsilon: 0, Gamma_b: 19.4, bias_max: 30.14, leak: 0.03159}
-  pid:  # autopilot tune, 2026-12-16: docs/tuning.md
+    yaw:   {Lambda0: 23.47, Gamma: 67.86, sigma0: 1.284, mu: 0.001682, gamma: 0.05, lambda_min: 14.52, beta: 7.09, Lambda_max: 23.47, delta: 0.015, epsilon: 0, Gamma_b: 4.317, bias_max: 30.14, leak: 0.2908}
+  pid:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     z:     {kp: 13162, ki: 16621, kd: 1531, i_max: 16.3}
     roll:  {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
     pitch: {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
-    yaw:   {kp: 51.36, ki: 29.69, kd: 10.31, i_max: 1.215}
-  npdgb:  # autopilot tune, 2026-12-16: docs/tuning.md
+    yaw:   {kp: 41.53, ki: 3.527, kd: 12.42, i_max: 2.96}
+  npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     y:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     z:     {kp: 14464, kd: 2400, sat_p: 92.98, sat_d: 135.1}
     roll:  {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
     pitch: {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
-    yaw:   {kp: 42.35, kd: 1120, sat_p: 39.99, sat_d: 9.127}
-  smc:  # autopilot tune, 2026-12-16: docs/tuning.md
+    yaw:   {kp: 46.5, kd: 4.997, sat_p: 66.1, sat_d: 17.05}
+  smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
-    z:     {K: 96.05, beta: 8.245, sigma0: 15.44}
+    z:     {K: 142.5, beta: 9.039, sigma0: 10.56}
     roll:  {K: 0.25, beta: 1, sigma0: 10}
     pitch: {K: 0.25, beta: 1, sigma0: 10}
-    yaw:   {K: 7.474, beta: 3.278, sigma0: 11.53}
-  ardusub:  # autopilot tune, 2026-12-16: docs/tuning.md
+    yaw:   {K: 31.53, beta: 4.488, sigma0: 0.3722}
+  ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
-    z:     {pos_p: 10.13, accel_max: 1, vel_p: 20.29, vel_i: 1.865, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.5563, acc_i: 0.0122, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 159.6}
+    z:     {pos_p: 7.173, accel_max: 1, vel_p: 25.88, vel_i: 0.09508, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.5351, acc_i: 0.01127, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 159.6}
     roll:  {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 34.8}
     pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 19.16}
     yaw:   {pos_p: 4.942, accel_max: 2.094, vel_p: 0.5796, vel_i: 0.3746, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 3.984, acc_i: 0.03119, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 30.14}

@@ -1,7 +1,7 @@
-  smc:  # autopilot tune, 2026-12-16: docs/tuning.md
+  smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
-    z:     {K: 96.05, beta: 8.245, sigma0: 15.44}
+    z:     {K: 142.5, beta: 9.039, sigma0: 10.56}
     roll:  {K: 0.25, beta: 1, sigma0: 10}
     pitch: {K: 0.25, beta: 1, sigma0: 10}
-    yaw:   {K: 7.474, beta: 3.278, sigma0: 11.53}
+    yaw:   {K: 31.53, beta: 4.488, sigma0: 0.3722}
