@@ -43,6 +43,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_BASELINE = "8ea5e36"
 """The last revision before the control step was made cheaper (issue 9 part 3)."""
+VEHICLE_FILE = REPO / "configs" / "leonard.yaml"
+"""Both codes fly this file, the current one (an old tree's own copy has older gains)."""
 CALIBRATION_STEPS = 20
 """Samples fed disarmed first: the surface pressure is averaged over the first 10."""
 
@@ -58,7 +60,7 @@ def sample_frames(steps: int, seed: int = 1) -> list[bytes]:
     from firmware_bridge.messages import ImuSample, PressureSample
     from sitl.simulator import Simulator
 
-    cfg = load_vehicle("leonard")
+    cfg = load_vehicle(str(VEHICLE_FILE))
     sim = Simulator(cfg.plant, seed=seed, eta0=[0, 0, 0.0, 0, 0, -0.35])
     fw = FirmwareLink()
     topside = TopsideLink()
@@ -87,14 +89,14 @@ class Stepper:
     """The vehicle on ``frames``, timed a chunk of armed steps at a time (with whatever
     ``autopilot`` is importable), so that two codes can take turns on the CPU."""
 
-    def __init__(self, frames: list[bytes]) -> None:
+    def __init__(self, frames: list[bytes], vehicle_file: Path = VEHICLE_FILE) -> None:
         from autopilot.config import load_vehicle
         from autopilot.gcs.modes import Mode
         from autopilot.vehicle import Vehicle
         from firmware_bridge.link import TopsideLink
         from firmware_bridge.messages import ThrusterCommand
 
-        self.vehicle = Vehicle(load_vehicle("leonard"), mode=Mode.DEPTH_HOLD)
+        self.vehicle = Vehicle(load_vehicle(str(vehicle_file)), mode=Mode.DEPTH_HOLD)
         self.link = TopsideLink()
         self.command = ThrusterCommand
         decoded = [self.link.receive(f, 0.0) for f in frames]
