@@ -89,14 +89,14 @@ class Stepper:
     """The vehicle on ``frames``, timed a chunk of armed steps at a time (with whatever
     ``autopilot`` is importable), so that two codes can take turns on the CPU."""
 
-    def __init__(self, frames: list[bytes], vehicle_file: Path = VEHICLE_FILE) -> None:
+    def __init__(self, frames: list[bytes]) -> None:
         from autopilot.config import load_vehicle
         from autopilot.gcs.modes import Mode
         from autopilot.vehicle import Vehicle
         from firmware_bridge.link import TopsideLink
         from firmware_bridge.messages import ThrusterCommand
 
-        self.vehicle = Vehicle(load_vehicle(str(vehicle_file)), mode=Mode.DEPTH_HOLD)
+        self.vehicle = Vehicle(load_vehicle(str(VEHICLE_FILE)), mode=Mode.DEPTH_HOLD)
         self.link = TopsideLink()
         self.command = ThrusterCommand
         decoded = [self.link.receive(f, 0.0) for f in frames]
