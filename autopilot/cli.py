@@ -240,7 +240,13 @@ def _robustness_commands(sub: Any) -> None:
     )
     tu.add_argument("--controller", required=True, choices=CONTROLLERS, help="the law to tune")
     tu.add_argument("--family", default="standard", metavar="SPEC", help="family spec (default: standard)")
-    tu.add_argument("--trials", type=count(1, 100000), default=30, metavar="N", help="trials (default 30)")
+    tu.add_argument(
+        "--trials",
+        type=count(0, 100000),
+        default=30,
+        metavar="N",
+        help="trials (default 30; 0 with --storage re-checks a study's winner without searching)",
+    )
     tu.add_argument(
         "--plants",
         type=count(1, 10000),

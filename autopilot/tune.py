@@ -32,6 +32,13 @@ Cost is kept down by common random numbers: the same ``--plants`` training membe
 for every trial, as ``shared/docs/findings.md`` suggests; the winner is then flown on
 ``--check`` further training members and reported.
 
+A retune keeps what the file had unless it generalises better: when a study's first trial was
+the vehicle file's gains (``start_from_file``) and ``--check`` is given, those gains are flown on
+the check plants too, and per axis the search's winner replaces them only if its check score
+is lower as well (:func:`_keep_or_replace`). A winner that is better on the training plants
+alone has fitted them; on the BlueROV2 Heavy RAC's yaw winner scored 0.131 on its 8 training
+plants against the file's 0.141, but 0.190 against 0.178 on the 24 check plants.
+
 Output: ``gains-<vehicle>-<controller>.yaml`` (a block for the vehicle file; ``--apply``
 writes it into the vehicle file itself) and ``tune-<vehicle>-<controller>.json``, the record
 of how it was found, from which ``docs/tuning.md`` is regenerated (``--doc``).
@@ -356,7 +363,7 @@ def _search(
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
     ) -> tuple[float, float, float, dict[str, float]]:
-        """Score (Σ p90/nominal), mean energy, the budget excess (> 0: infeasible), p90s."""
+        """Score (Σ of the scenarios' p90 RMSEs), mean energy, budget excess (> 0: infeasible), p90s."""
         score, energy, caps, p90s = 0.0, [], [], {}
         for sc in AXIS_SCENARIOS[st.axis]:
             mine = [r for r in rows if r["scenario"] == sc]
@@ -465,14 +472,35 @@ def _search(
             "trials": len(st.study.trials),
         }
     if check:
-        cfg = with_gains(config, controller, result_gains)
-        rows = list(run_tasks(tasks_for(cfg, held, False), scheduler=scheduler, pool=pool, progress=progress))
+
+        def checked(gains: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, Any]]:
+            cfg = with_gains(config, controller, gains)
+            rows = list(
+                run_tasks(tasks_for(cfg, held, False), scheduler=scheduler, pool=pool, progress=progress)
+            )
+            out = {}
+            for a, st in studies.items():
+                score, energy, _, p90s = objective_rows(rows, st)
+                n_check = min(len(held[sc]) for sc in AXIS_SCENARIOS[a])
+                out[a] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
+                if (controller, a) in LAMBDA_AT_MAX_SHARE:
+                    out[a]["lambda_at_max"] = _lambda_at_max(rows, a)
+            return out
+
+        winner_check = checked(result_gains)
+        for a in studies:
+            axes_record[a]["check"] = winner_check[a]
+        # the file's gains (a study's first trial) stay unless the winner also checks better
+        differ = {}
         for a, st in studies.items():
-            score, energy, _, p90s = objective_rows(rows, st)
-            n_check = min(len(held[sc]) for sc in AXIS_SCENARIOS[a])
-            axes_record[a]["check"] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
-            if (controller, a) in LAMBDA_AT_MAX_SHARE:
-                axes_record[a]["check"]["lambda_at_max"] = _lambda_at_max(rows, a)
+            start = _start_trial(st.study)
+            if start is not None and _feasible(start) and start.number != _best_trial(st.study).number:
+                differ[a] = start
+        if differ:
+            start_gains = {a: _full_gains(controller, config, a, t.params) for a, t in differ.items()}
+            start_check = checked({**result_gains, **start_gains})
+            for a, t in differ.items():
+                _keep_or_replace(axes_record[a], result_gains, a, start_gains[a], t, start_check[a])
     return {
         "vehicle": config.name,
         "controller": controller,
@@ -494,6 +522,48 @@ def _search(
         "axes": axes_record,
         "history": history,
     }
+
+
+def _start_trial(study: Any) -> Any:
+    """The study's trial 0 if it was enqueued (the vehicle file's gains) and finished, else None."""
+    first = next((t for t in study.trials if t.number == 0), None)
+    if first is None or first.value is None or "fixed_params" not in first.system_attrs:
+        return None
+    return first
+
+
+def _keep_or_replace(
+    rec: dict[str, Any],
+    gains: dict[str, dict[str, float]],
+    axis: str,
+    start_gains: dict[str, float],
+    start: Any,
+    start_check: Mapping[str, Any],
+) -> None:
+    """Keep the file's gains (``start``, the study's first trial) on ``axis`` unless the search's
+    winner checks better too: ``rec`` (the axis' record) and ``gains`` (the result) are updated."""
+    winner_check = rec["check"]
+    kept = start_check["score"] <= winner_check["score"]
+    rec["file_gains"] = {
+        "training_score": start.value,
+        "check_score": start_check["score"],
+        "winner_training_score": rec["score"],
+        "winner_check_score": winner_check["score"],
+        "kept": kept,
+    }
+    if not kept:
+        return
+    gains[axis] = start_gains
+    rec.update(
+        score=start.value,
+        energy=start.user_attrs["energy"],
+        energy_excess=start.user_attrs["energy_excess"],
+        train_p90=start.user_attrs["p90"],
+        check=dict(start_check),
+        edges={n: on_edge(start.params[n], Bounds(*b)) for n, b in rec["bounds"].items()},
+    )
+    if "lambda_at_max" in start.user_attrs:
+        rec["lambda_at_max"] = start.user_attrs["lambda_at_max"]
 
 
 def _lambda_at_max(rows: Sequence[Mapping[str, Any]], axis: str) -> float:
@@ -586,7 +656,9 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "figures we report (docs/results.md,",
         "`autopilot report`) are on a separate test family (seed 2), never on these plants.",
         "A record whose first trial was the vehicle file's gains says so: that search went on from",
-        "the gains an earlier search had written, and cannot end with a worse training score.",
+        "the gains an earlier search had written, and cannot end with a worse training score; with a",
+        "check, it keeps those gains unless its winner scores lower on the check plants too (a winner",
+        "better on the training plants alone has fitted them). Each such record says which it kept.",
         "",
         "## Table II as published, and what it gives here",
         "",
@@ -605,8 +677,9 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "raised over tens of seconds), and γ = 0.15 is kept.",
         "",
         "Not searched here: the estimator (`estimation.depth_accel_hz` 0.6 Hz, chosen earlier for the",
-        "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), the roll and pitch gains (passively stable axes, no",
-        "paper scenario), and x and y (held only with a position source).",
+        "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), the roll and pitch gains (no paper scenario; on the",
+        "BlueROV2 Heavy every law holds them with ArduSub's default attitude stiffness scaled to the",
+        "axis authority, docs/control.md), and x and y (held only with a position source).",
         "",
     ]
     for rec in sorted(records, key=lambda r: (r["vehicle"], r["controller"])):
@@ -642,6 +715,20 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                 f"| {axis} | {a['score']:.3f} | {a['energy']:.0f} | {1 + a['energy_excess']:.0%}"
                 f" | {p90} | {chk_s} |"
             )
+        for axis, a in rec["axes"].items():
+            fg = a.get("file_gains")
+            if fg:
+                which = (
+                    "**kept the file's gains**: the winner scored lower on the training plants"
+                    if fg["kept"]
+                    else "took the winner: it scored lower on the training and the check plants"
+                )
+                out += [
+                    "",
+                    f"{axis}: {which} (training {fg['winner_training_score']:.3f} against the file's"
+                    f" {fg['training_score']:.3f}; check {fg['winner_check_score']:.3f} against"
+                    f" {fg['check_score']:.3f}).",
+                ]
         for axis, a in rec["axes"].items():
             if "lambda_at_max" in a:
                 out += [

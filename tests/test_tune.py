@@ -19,7 +19,9 @@ from autopilot.tune import (
     Bounds,
     _best_trial,
     _full_gains,
+    _keep_or_replace,
     _lambda_at_max,
+    _start_trial,
     apply_to_vehicle_file,
     file_start,
     gains_block,
@@ -243,3 +245,73 @@ def test_a_search_with_no_feasible_trial_names_the_axis_and_the_remedy(
             progress=False,
             axes=("yaw",),
         )
+
+
+def _scored_study(*trials: tuple[float, float, bool]) -> object:
+    """An in-memory study of trials (K, score, enqueued) with the attributes a search leaves."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize")
+    dist = {"K": optuna.distributions.FloatDistribution(0.1, 100.0, log=True)}
+    for k, score, enqueued in trials:
+        if enqueued:
+            study.enqueue_trial({"K": k})
+        t = study.ask(dist)
+        t.set_user_attr("energy", 10.0 * k)
+        t.set_user_attr("energy_excess", -0.5)
+        t.set_user_attr("p90", {"paper-reference": score})
+        study.tell(t, score)
+    return study
+
+
+def test_a_retune_keeps_the_file_gains_unless_the_winner_also_checks_better() -> None:
+    study = _scored_study((1.0, 0.20, True), (2.0, 0.15, True))
+    start = _start_trial(study)
+    assert start is not None and start.number == 0 and start.params == {"K": 1.0}
+    assert _start_trial(_scored_study((3.0, 0.3, False))) is None  # drawn, not the file's gains
+
+    def winner_record(check_score: float) -> dict:
+        return {
+            "score": 0.15,
+            "energy": 20.0,
+            "energy_excess": -0.5,
+            "train_p90": {"paper-reference": 0.15},
+            "check": {"plants": 24, "score": check_score, "energy": 21.0, "p90": {}},
+            "bounds": {"K": [0.1, 100.0, True]},
+            "edges": {"K": None},
+        }
+
+    # better on the training plants, worse on the check plants: the file's gains stay
+    rec, gains = winner_record(0.30), {"yaw": {"K": 2.0}}
+    start_check = {"plants": 24, "score": 0.25, "energy": 11.0, "p90": {}}
+    _keep_or_replace(rec, gains, "yaw", {"K": 1.0}, start, start_check)
+    assert gains == {"yaw": {"K": 1.0}}
+    assert (rec["score"], rec["check"]["score"], rec["energy"]) == (0.20, 0.25, 10.0)
+    assert rec["file_gains"] == {
+        "training_score": 0.20,
+        "check_score": 0.25,
+        "winner_training_score": 0.15,
+        "winner_check_score": 0.30,
+        "kept": True,
+    }
+    # better on both: the winner replaces them
+    rec, gains = winner_record(0.24), {"yaw": {"K": 2.0}}
+    _keep_or_replace(rec, gains, "yaw", {"K": 1.0}, start, start_check)
+    assert gains == {"yaw": {"K": 2.0}} and rec["score"] == 0.15 and rec["check"]["score"] == 0.24
+    assert rec["file_gains"]["kept"] is False
+
+
+def test_the_doc_says_which_gains_a_retune_kept(tiny_search: tuple[dict, str]) -> None:
+    rec = json.loads(json.dumps(tiny_search[0]))
+    rec["axes"]["yaw"]["file_gains"] = {
+        "training_score": 0.2,
+        "check_score": 0.25,
+        "winner_training_score": 0.15,
+        "winner_check_score": 0.3,
+        "kept": True,
+    }
+    doc = tuning_doc([rec])
+    assert "yaw: **kept the file's gains**" in doc and "check 0.300 against 0.250" in doc
+    rec["axes"]["yaw"]["file_gains"].update(kept=False, winner_check_score=0.24)
+    assert "yaw: took the winner" in tuning_doc([rec])
