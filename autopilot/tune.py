@@ -165,17 +165,19 @@ def file_start(
     controller: str, config: VehicleConfig, axis: str, bounds: dict[str, Bounds]
 ) -> dict[str, float]:
     """The vehicle file's gains for ``controller`` on ``axis``, as the searched parameters: the
-    first trial of a new study. A value outside its range widens that side (``WIDEN`` beyond the
-    value), so that the trial is the file's gains exactly and does not sit on an edge."""
+    first trial of a new study. A value outside its range, or on an edge of it (``on_edge``),
+    widens that side (``WIDEN`` beyond the value), so that the trial is the file's gains exactly
+    and does not sit on an edge: a retune may keep it (``_keep_or_replace``)."""
     params = getattr(config.autopilot, controller).get(axis)
     if params is None:
         raise TuneError(f"{config.path}: no {controller} gains for axis {axis} to start the search from")
     start = {}
     for name, b in bounds.items():
         v = float(getattr(params, name))
-        if v < b.low:
+        side = "low" if v < b.low else "high" if v > b.high else on_edge(v, b)
+        if side == "low":
             b.low = v / WIDEN
-        elif v > b.high:
+        elif side == "high":
             b.high = v * WIDEN
         start[name] = v
     return start

@@ -213,6 +213,11 @@ def test_the_search_starts_from_the_file_and_widens_a_range_that_does_not_hold_i
     narrow = {"kp": Bounds(pid_z.kp * 2.0, high, True)}
     assert file_start("pid", LEONARD, "z", narrow)["kp"] == pid_z.kp
     assert narrow["kp"].low == pytest.approx(pid_z.kp / 3.0)  # widened, WIDEN beyond the file's value
+    # inside the range but on its edge: widened too, so that a kept file gain is off the edge
+    edge = {"kp": Bounds(pid_z.kp / 100.0, pid_z.kp * 1.01, True)}
+    assert on_edge(pid_z.kp, Bounds(pid_z.kp / 100.0, pid_z.kp * 1.01, True)) == "high"
+    file_start("pid", LEONARD, "z", edge)
+    assert edge["kp"].high == pytest.approx(pid_z.kp * 3.0) and on_edge(pid_z.kp, edge["kp"]) is None
 
 
 def test_lambda0_is_searched_apart_from_lambda_and_never_starts_above_its_bound() -> None:
