@@ -80,44 +80,46 @@ autopilot:
     buoyancy_n: 131.45
     r_g_m: [0.0, 0.0, 0.0]
     r_b_m: [0.0, 0.0, -0.01]
-  # RAC z and yaw: tuned on the SITL (docs/tuning.md). Everything else: untuned starting points,
-  # Leonard's structure, translation gains scaled by the mass ratio
-  # (13.5/28 ~ 0.5) and rotation gains by the inertia ratio (~0.25); bounds follow the T200
-  # authority (~+-180 N vertical, ~+-34 N*m yaw). tau in N / N*m, earth frame.
+  # z and yaw: `autopilot tune` on the SITL's training family (docs/tuning.md). Roll and pitch,
+  # every law: ArduSub's default attitude stiffness scaled to the axis authority A (34.8 N*m
+  # roll, 19.16 N*m pitch; docs/control.md, "Roll and pitch"): with the centre of buoyancy only
+  # 1 cm above the CG, weaker gains let a payload 3 cm off centre tilt it 17-67 deg, and a
+  # yaw push roll it over.
+  # x and y: untuned starting points (held only with a position source). tau in N / N*m, earth frame.
   rac:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 6.568, Gamma: 925.7, sigma0: 6.092, mu: 0.002903, gamma: 0.15, lambda_min: 7.535, beta: 7.721, Lambda_max: 318.5, delta: 0.015, epsilon: 0}
-    roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
-    pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0}
+    roll:  {Lambda0: 8.7, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 8.7, beta: 6, Lambda_max: 17.4, delta: 0.015, epsilon: 0}
+    pitch: {Lambda0: 4.79, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 4.79, beta: 6, Lambda_max: 9.58, delta: 0.015, epsilon: 0}
     yaw:   {Lambda0: 31.58, Gamma: 155.2, sigma0: 0.3569, mu: 0.1012, gamma: 0.05, lambda_min: 26.77, beta: 9.964, Lambda_max: 31.58, delta: 0.015, epsilon: 0}
   raci:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     z:     {Lambda0: 87.95, Gamma: 2678, sigma0: 14.25, mu: 0.008822, gamma: 0.15, lambda_min: 87.95, beta: 5.894, Lambda_max: 141.9, delta: 0.015, epsilon: 0, Gamma_b: 707.4, bias_max: 159.6, leak: 0.5606}
-    roll:  {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 69.6, bias_max: 34.8, leak: 0.2}
-    pitch: {Lambda0: 0.5, Gamma: 5, sigma0: 10, mu: 0.01, gamma: 0.05, lambda_min: 0.25, beta: 1, Lambda_max: 5, delta: 0.015, epsilon: 0, Gamma_b: 38.4, bias_max: 19.2, leak: 0.2}
+    roll:  {Lambda0: 8.7, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 8.7, beta: 6, Lambda_max: 17.4, delta: 0.015, epsilon: 0, Gamma_b: 3.132, bias_max: 34.8, leak: 0.2}
+    pitch: {Lambda0: 4.79, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 4.79, beta: 6, Lambda_max: 9.58, delta: 0.015, epsilon: 0, Gamma_b: 1.724, bias_max: 19.16, leak: 0.2}
     yaw:   {Lambda0: 23.47, Gamma: 67.86, sigma0: 1.284, mu: 0.001682, gamma: 0.05, lambda_min: 14.52, beta: 7.09, Lambda_max: 23.47, delta: 0.015, epsilon: 0, Gamma_b: 4.317, bias_max: 30.14, leak: 0.2908}
   pid:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     z:     {kp: 13162, ki: 16621, kd: 1531, i_max: 16.3}
-    roll:  {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
-    pitch: {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
+    roll:  {kp: 28.19, ki: 18.79, kd: 4.698, i_max: 15.45}
+    pitch: {kp: 15.52, ki: 10.35, kd: 2.587, i_max: 8.507}
     yaw:   {kp: 41.53, ki: 3.527, kd: 12.42, i_max: 2.96}
   npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     y:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     z:     {kp: 14464, kd: 2400, sat_p: 92.98, sat_d: 135.1}
-    roll:  {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
-    pitch: {kp: 2.5, kd: 0.5, sat_p: 2, sat_d: 2}
+    roll:  {kp: 28.19, kd: 4.698, sat_p: 17.4, sat_d: 17.4}
+    pitch: {kp: 15.52, kd: 2.587, sat_p: 9.58, sat_d: 9.58}
     yaw:   {kp: 46.5, kd: 4.997, sat_p: 66.1, sat_d: 17.05}
   smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
     z:     {K: 142.5, beta: 9.039, sigma0: 10.56}
-    roll:  {K: 0.25, beta: 1, sigma0: 10}
-    pitch: {K: 0.25, beta: 1, sigma0: 10}
+    roll:  {K: 17.4, beta: 6, sigma0: 0.27}
+    pitch: {K: 9.58, beta: 6, sigma0: 0.27}
     yaw:   {K: 31.53, beta: 4.488, sigma0: 0.3722}
   ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
