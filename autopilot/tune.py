@@ -721,15 +721,15 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
             fg = a.get("file_gains")
             if fg:
                 which = (
-                    "**kept the file's gains**: the winner scored lower on the training plants"
+                    "**kept the file's gains**: the winner scored lower on the training plants only"
                     if fg["kept"]
                     else "took the winner: it scored lower on the training and the check plants"
                 )
                 out += [
                     "",
-                    f"{axis}: {which} (training {fg['winner_training_score']:.3f} against the file's"
-                    f" {fg['training_score']:.3f}; check {fg['winner_check_score']:.3f} against"
-                    f" {fg['check_score']:.3f}).",
+                    f"{axis}: {which} (training {fg['winner_training_score']:.4g} against the file's"
+                    f" {fg['training_score']:.4g}; check {fg['winner_check_score']:.4g} against"
+                    f" {fg['check_score']:.4g}).",
                 ]
         for axis, a in rec["axes"].items():
             if "lambda_at_max" in a:

@@ -317,6 +317,6 @@ def test_the_doc_says_which_gains_a_retune_kept(tiny_search: tuple[dict, str]) -
         "kept": True,
     }
     doc = tuning_doc([rec])
-    assert "yaw: **kept the file's gains**" in doc and "check 0.300 against 0.250" in doc
+    assert "yaw: **kept the file's gains**" in doc and "check 0.3 against 0.25" in doc
     rec["axes"]["yaw"]["file_gains"].update(kept=False, winner_check_score=0.24)
     assert "yaw: took the winner" in tuning_doc([rec])

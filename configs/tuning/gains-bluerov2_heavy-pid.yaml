@@ -2,6 +2,6 @@
     x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     z:     {kp: 13162, ki: 16621, kd: 1531, i_max: 16.3}
-    roll:  {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
-    pitch: {kp: 2.5, ki: 0, kd: 0.5, i_max: 0.5}
-    yaw:   {kp: 41.53, ki: 3.527, kd: 12.42, i_max: 2.96}
+    roll:  {kp: 28.19, ki: 18.79, kd: 4.698, i_max: 15.45}
+    pitch: {kp: 15.52, ki: 10.35, kd: 2.587, i_max: 8.507}
+    yaw:   {kp: 107.6, ki: 167.7, kd: 14.98, i_max: 0.7932}
