@@ -361,6 +361,11 @@ def _search(
         if start_from_file and not study.trials:
             study.enqueue_trial(file_start(controller, config, a, bounds))
         studies[a] = AxisStudy(a, study, bounds, cap, nominal[a])
+        if trials == 0 and not any(t.value is not None for t in study.trials):
+            raise TuneError(
+                f"--trials 0 re-checks a stored study, and study {name} in {storage or 'memory'} has no "
+                "finished trial: give --trials N, or the --storage of an earlier search"
+            )
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy

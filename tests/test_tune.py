@@ -320,3 +320,11 @@ def test_the_doc_says_which_gains_a_retune_kept(tiny_search: tuple[dict, str]) -
     assert "yaw: **kept the file's gains**" in doc and "check 0.3 against 0.25" in doc
     rec["axes"]["yaw"]["file_gains"].update(kept=False, winner_check_score=0.24)
     assert "yaw: took the winner" in tuning_doc([rec])
+
+
+def test_zero_trials_on_a_study_without_any_says_what_it_needs(tmp_path: Path) -> None:
+    from autopilot.tune import TuneError
+
+    storage = f"sqlite:///{tmp_path / 'empty.sqlite3'}"
+    with pytest.raises(TuneError, match=r"--trials 0 re-checks a stored study.*has no finished trial"):
+        tune(LEONARD, "smc", FAMILY, trials=0, plants=1, storage=storage, workers=1, progress=False)
