@@ -505,6 +505,8 @@ def _search(
                 differ[a] = start
         if differ:
             start_gains = {a: _full_gains(controller, config, a, t.params) for a, t in differ.items()}
+            # every differing axis' file gains in one set of flights (z and yaw are nearly
+            # decoupled, as in the search itself); each axis then chooses on its own score
             start_check = checked({**result_gains, **start_gains})
             for a, t in differ.items():
                 _keep_or_replace(axes_record[a], result_gains, a, start_gains[a], t, start_check[a])
