@@ -324,13 +324,7 @@ def _search(
             out += [Task(cfg, i, v, sc, controller, s) for s in seeds for i, v in pl]
         return out
 
-    # the nominal plant under the vehicle file's gains: recorded as the starting point
-    base_rows = list(run_tasks(tasks_for(config, None, True), scheduler=scheduler, pool=pool))
-    nominal = {
-        a: {r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in AXIS_SCENARIOS[a]}
-        for a in axes
-    }
-    studies: dict[str, AxisStudy] = {}
+    studies: dict[str, AxisStudy] = {}  # opened (and refused, if they must be) before any flight
     for k, a in enumerate(axes):
         cap = BUDGET_FRACTION * axis_authority(config.thrusters, AXES.index(a))
         name = f"{config.name}-{controller}-{a}"
@@ -356,16 +350,22 @@ def _search(
                 f"study {name} in {storage} was searched with {old}, not {settings}: "
                 "use another --storage (or --out) to start afresh"
             )
-        bounds = space_for(controller, config, a)
-        resumed_bounds(study, bounds)
-        if start_from_file and not study.trials:
-            study.enqueue_trial(file_start(controller, config, a, bounds))
-        studies[a] = AxisStudy(a, study, bounds, cap, nominal[a])
         if trials == 0 and not any(t.value is not None for t in study.trials):
             raise TuneError(
                 f"--trials 0 re-checks a stored study, and study {name} in {storage or 'memory'} has no "
                 "finished trial: give --trials N, or the --storage of an earlier search"
             )
+        bounds = space_for(controller, config, a)
+        resumed_bounds(study, bounds)
+        if start_from_file and not study.trials:
+            study.enqueue_trial(file_start(controller, config, a, bounds))
+        studies[a] = AxisStudy(a, study, bounds, cap, {})
+    # the nominal plant under the vehicle file's gains: recorded as the starting point
+    base_rows = list(run_tasks(tasks_for(config, None, True), scheduler=scheduler, pool=pool))
+    for a, st in studies.items():
+        st.nominal_rmse = {
+            r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in AXIS_SCENARIOS[a]
+        }
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy

@@ -215,7 +215,7 @@ def test_the_search_starts_from_the_file_and_widens_a_range_that_does_not_hold_i
     assert narrow["kp"].low == pytest.approx(pid_z.kp / 3.0)  # widened, WIDEN beyond the file's value
     # inside the range but on its edge: widened too, so that a kept file gain is off the edge
     edge = {"kp": Bounds(pid_z.kp / 100.0, pid_z.kp * 1.01, True)}
-    assert on_edge(pid_z.kp, Bounds(pid_z.kp / 100.0, pid_z.kp * 1.01, True)) == "high"
+    assert on_edge(pid_z.kp, edge["kp"]) == "high"
     file_start("pid", LEONARD, "z", edge)
     assert edge["kp"].high == pytest.approx(pid_z.kp * 3.0) and on_edge(pid_z.kp, edge["kp"]) is None
 
