@@ -59,6 +59,9 @@ NOMINAL = -1
 """The plant index of the vehicle file's own plant."""
 AXES_REPORTED = ("z", "yaw")
 INDICES = ("rmse", "iae", "ise", "energy", "max_abs_e", "settle_s")
+ATTITUDE_AXES = ("roll", "pitch")
+"""Held level by every scenario and reported beside z and yaw (true, from the plant): a law
+that tracks depth while the vehicle lies on its side is not tracking."""
 KEY_COLUMNS = ("plant", "scenario", "controller", "seed")
 SPEC_KEYS = ("vehicle", "family", "n", "seed", "scenarios", "controllers", "seeds")
 
@@ -103,6 +106,10 @@ def run_task(task: Task) -> dict[str, Any]:
         lam_max = getattr(p, "Lambda_max", None)
         frac = r.trace.fraction_at(j, lam_max) if (lam_max is not None and r.trace is not None) else math.nan
         row[f"{axis}_lambda_at_max"] = "" if math.isnan(frac) else repr(frac)
+    for axis in ATTITUDE_AXES:
+        v = r.true_axes.get(axis, {}).get("rmse")
+        row[f"{axis}_rmse"] = "" if v is None else repr(float(v))
+    row["tilt_max_deg"] = "" if r.max_tilt_rad is None else repr(math.degrees(r.max_tilt_rad))
     for name, v in task.plant_values.items():
         row[f"p_{name}"] = repr(float(v))
     return row
@@ -121,6 +128,7 @@ def columns(dimension_names: Sequence[str]) -> list[str]:
     cols = [*KEY_COLUMNS, "completed", "duration_s", "static_z_n", "authority_z_n"]
     cols += [f"{a}_{n}" for a in AXES_REPORTED for n in INDICES]
     cols += [f"{a}_lambda_at_max" for a in AXES_REPORTED]
+    cols += [f"{a}_rmse" for a in ATTITUDE_AXES] + ["tilt_max_deg"]
     cols += [f"p_{n}" for n in dimension_names]
     return cols
 
@@ -369,11 +377,21 @@ def run_campaign(
         config, spec.family, spec.n, spec.seed, spec.scenarios, spec.controllers, spec.seeds
     )
     runs_path = out_dir / "runs.csv"
+    cols = columns(dims)
+    new_file = not runs_path.exists() or runs_path.stat().st_size == 0
+    if not new_file:
+        with runs_path.open(newline="", encoding="utf-8") as f:
+            header = next(csv.reader(f), [])
+        if header != cols:
+            missing = [c for c in cols if c not in header]
+            raise CampaignError(
+                f"{runs_path}: its columns are not the ones this version writes"
+                f"{' (missing ' + ', '.join(missing) + ')' if missing else ''}; "
+                "it was written by another version of the autopilot: use another --out"
+            )
     rows = read_rows(runs_path)
     done = {tuple(r[k] for k in KEY_COLUMNS) for r in rows}
     todo = [t for t in tasks if t.key not in done]
-    cols = columns(dims)
-    new_file = not runs_path.exists() or runs_path.stat().st_size == 0
     with runs_path.open("a", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         if new_file:
@@ -464,6 +482,61 @@ def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
             }
         )
     return out
+
+
+def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
+    """Per controller and scenario: how level the plants stayed. The largest true tilt of each
+    flight (``tilt_max_deg``) on the nominal plant and its p50/p90/max over the family, and the
+    p90 of the family's roll and pitch RMSE in degrees (every scenario holds both at 0)."""
+    groups: dict[tuple[str, str], dict[str, list[float]]] = {}
+    for r in rows:
+        key = (r["controller"], r["scenario"])
+        g = groups.setdefault(key, {"nom": [], "tilt": [], "roll": [], "pitch": []})
+        tilt = cell_float(r.get("tilt_max_deg"))
+        if int(r["plant"]) == NOMINAL:
+            g["nom"].append(tilt)
+            continue
+        g["tilt"].append(tilt)
+        for axis in ATTITUDE_AXES:
+            g[axis].append(math.degrees(cell_float(r.get(f"{axis}_rmse"))))
+
+    def pct(values: list[float], q: float) -> float:
+        finite = [v for v in values if math.isfinite(v)]
+        return float(np.percentile(finite, q)) if finite else math.nan
+
+    out = []
+    for (controller, scenario), g in sorted(groups.items()):
+        tilt = [v for v in g["tilt"] if math.isfinite(v)]
+        out.append(
+            {
+                "controller": controller,
+                "scenario": scenario,
+                "n": len(tilt),
+                "nominal_tilt_max_deg": float(np.mean(g["nom"])) if g["nom"] else math.nan,
+                "tilt_max_deg_p50": pct(tilt, 50),
+                "tilt_max_deg_p90": pct(tilt, 90),
+                "tilt_max_deg_max": max(tilt) if tilt else math.nan,
+                "roll_rmse_deg_p90": pct(g["roll"], 90),
+                "pitch_rmse_deg_p90": pct(g["pitch"], 90),
+            }
+        )
+    return out
+
+
+def attitude_markdown(table: Sequence[Mapping[str, Any]]) -> str:
+    """:func:`attitude` as a Markdown table, one row per scenario and controller."""
+    lines = [
+        "| scenario | controller | largest tilt, nominal (°) | p50 (°) | p90 (°) | max (°)"
+        " | p90 roll RMSE (°) | p90 pitch RMSE (°) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for a in sorted(table, key=lambda r: (r["scenario"], r["controller"])):
+        lines.append(
+            f"| {a['scenario']} | {a['controller']} | {a['nominal_tilt_max_deg']:.1f}"
+            f" | {a['tilt_max_deg_p50']:.1f} | {a['tilt_max_deg_p90']:.1f} | {a['tilt_max_deg_max']:.1f}"
+            f" | {a['roll_rmse_deg_p90']:.1f} | {a['pitch_rmse_deg_p90']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def drivers(rows: Iterable[Mapping[str, str]], top: int = 3) -> list[dict[str, Any]]:
@@ -612,11 +685,17 @@ def cli(args: Any) -> int:
         return 2
     summary = summarise(rows)
     table = drivers(rows)
+    level = attitude(rows)
     (out / "summary.json").write_text(
-        json.dumps({"summary": summary, "drivers": table}, indent=1) + "\n", encoding="utf-8"
+        json.dumps({"summary": summary, "drivers": table, "attitude": level}, indent=1) + "\n",
+        encoding="utf-8",
     )
     (out / "summary.md").write_text(
-        summary_markdown(summary) + "\nWhat drives the spread over the family:\n\n" + drivers_markdown(table),
+        summary_markdown(summary)
+        + "\nWhat drives the spread over the family:\n\n"
+        + drivers_markdown(table)
+        + "\nHow level the plants stayed (true roll and pitch, every scenario holds both at 0):\n\n"
+        + attitude_markdown(level),
         encoding="utf-8",
     )
     print(format_summary(summary))

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -128,7 +129,10 @@ class FlightResult:
     true_axes: dict[str, dict[str, float | None]] = field(default_factory=dict)
     """The same indices against the plant's true η, at the same steps (the SITL's privilege:
     ``axes`` is what the vehicle itself measures, as the paper's Table III is, sensor noise
-    included; this is how far the vehicle really was from its reference)."""
+    included; this is how far the vehicle really was from its reference). Also roll and pitch,
+    which the paper's scenarios hold level but Table III does not report."""
+    max_tilt_rad: float | None = None
+    """The plant's largest true tilt from level (arccos(cos φ cos θ)) over the recorded steps."""
 
 
 class TraceRecorder:
@@ -370,15 +374,21 @@ def fly_scenario(
         sim_s=vehicle.mission_time_s,
         trace=None if rec is None else rec.trace,
         true_axes=truth_rec.recorder.result(),
+        max_tilt_rad=truth_rec.max_tilt_rad,
     )
 
 
 class TruthRecorder:
     """A step hook: the vehicle's own indices, against the plant's true η instead of its
-    estimate, at the steps the vehicle's recorder records (depth e_z = z_d − z, yaw wrapped)."""
+    estimate, at the steps the vehicle's recorder records (depth e_z = z_d − z, yaw wrapped),
+    and how level the vehicle really stayed: roll and pitch against their reference, and the
+    largest tilt of its z axis from the vertical, arccos(cos φ cos θ)."""
+
+    AXES: ClassVar[dict[str, int]] = {"z": 2, "roll": 3, "pitch": 4, "yaw": 5}
 
     def __init__(self, vehicle: Vehicle, settle_band: dict[str, float]) -> None:
-        self.recorder = PerformanceRecorder(("z", "yaw"), settle_band)
+        self.recorder = PerformanceRecorder(tuple(self.AXES), settle_band)
+        self.max_tilt_rad: float | None = None
         self._vehicle = vehicle
         self._seen_s: float | None = None
 
@@ -388,5 +398,9 @@ class TruthRecorder:
             return
         self._seen_s = t_s
         eta, eta_d = flight.sim.truth.eta, r.reference.eta_d
-        e = {"z": float(eta_d[2] - eta[2]), "yaw": wrap_pi(float(eta_d[5] - eta[5]))}
-        self.recorder.add(t_s, e, {"z": float(r.tau_eta[2]), "yaw": float(r.tau_eta[5])})
+        e = {a: wrap_pi(float(eta_d[i] - eta[i])) for a, i in self.AXES.items()}
+        e["z"] = float(eta_d[2] - eta[2])
+        self.recorder.add(t_s, e, {a: float(r.tau_eta[i]) for a, i in self.AXES.items()})
+        tilt = math.acos(max(-1.0, min(1.0, math.cos(float(eta[3])) * math.cos(float(eta[4])))))
+        if self.max_tilt_rad is None or tilt > self.max_tilt_rad:
+            self.max_tilt_rad = tilt

@@ -15,6 +15,8 @@ from autopilot.campaign import (
     KEY_COLUMNS,
     NOMINAL,
     CampaignError,
+    attitude,
+    attitude_markdown,
     drivers,
     drivers_markdown,
     format_summary,
@@ -100,6 +102,48 @@ def test_results_of_another_campaign_are_not_mixed_in(tmp_path: Path) -> None:
         run_campaign(spec, tmp_path, workers=1, progress=False, config=retuned)
     assert vehicle_digest(load_vehicle("leonard")) == vehicle_digest(load_vehicle("leonard"))
     assert vehicle_digest(retuned) != vehicle_digest(load_vehicle("leonard"))
+
+
+def test_results_written_with_other_columns_are_not_appended_to(tmp_path: Path) -> None:
+    """A runs.csv from a version without the attitude columns: resuming would append rows whose
+    cells do not line up with its header, so the campaign refuses it and leaves it as it was."""
+    spec = parse_campaign({**SMALL, "n": 1, "scenarios": ["paper-reference"], "controllers": ["pid"]})
+    run_campaign(spec, tmp_path, workers=1, progress=False)
+    runs = tmp_path / "runs.csv"
+    rows = read_rows(runs)
+    old_cols = [c for c in rows[0] if c not in ("roll_rmse", "pitch_rmse", "tilt_max_deg")]
+    with runs.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=old_cols, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerow(rows[0])
+    before = runs.read_bytes()
+    with pytest.raises(CampaignError, match=r"missing roll_rmse, pitch_rmse, tilt_max_deg.*another --out"):
+        run_campaign(spec, tmp_path, workers=1, progress=False)
+    assert runs.read_bytes() == before
+
+
+def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
+    """Roll and pitch are held at 0 by every scenario; each row carries their true RMSE and the
+    largest true tilt, and the attitude summary gives their spread over the family."""
+    rows = run_campaign(
+        parse_campaign({**SMALL, "scenarios": ["S1-C2"], "controllers": ["pid"]}),
+        tmp_path,
+        workers=2,
+        progress=False,
+    )
+    for r in rows:
+        tilt, roll, pitch = (float(r[k]) for k in ("tilt_max_deg", "roll_rmse", "pitch_rmse"))
+        # the tilt is at least each axis' RMS, and the family (CG up to 3 cm off) tilts Leonard
+        assert tilt >= math.degrees(max(roll, pitch)) > 0.0
+    nominal = next(float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) == NOMINAL)
+    family = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL]
+    # measured 2026-12-21: nominal 0.31°; the family's worst (CG +2.5 cm x, −2.8 cm y) 47.1°,
+    # which Leonard's roll and pitch authority cannot hold level
+    assert nominal < 0.4 and max(family) > 40.0
+    (level,) = attitude(rows)
+    assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)
+    assert level["tilt_max_deg_max"] == pytest.approx(max(family))
+    assert "| S1-C2 | pid |" in attitude_markdown([level])
 
 
 def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:
