@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.campaign import AXES_REPORTED, KEY_COLUMNS, NOMINAL, read_rows, summarise
+from autopilot.campaign import AXES_REPORTED, KEY_COLUMNS, NOMINAL, attitude, read_rows, summarise
 from autopilot.cli import TABLE_III  # the paper's Table III (RAC on the real Leonard; depth m, yaw rad)
 from autopilot.config import CONTROLLERS, ConfigError, VehicleConfig, load_vehicle
 from autopilot.flight import FlightResult, Trace, fly_scenario
@@ -891,6 +891,35 @@ def _losses_html(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(parts)
 
 
+def _deg(v: float) -> str:
+    return "—" if math.isnan(v) else f"{v:.1f}°"
+
+
+def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
+    """How level the family's plants stayed per law (true roll and pitch; every scenario holds them at 0)."""
+    if not rows or "tilt_max_deg" not in rows[0]:
+        return "<p>This campaign's runs.csv has no attitude columns (written before they were recorded).</p>"
+    head = (
+        "controller", "scenario", "n", "largest tilt, nominal", "p50", "p90", "max",
+        "p90 roll RMSE", "p90 pitch RMSE",
+    )  # fmt: skip
+    parts = ["<table><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    for a in sorted(attitude(rows), key=lambda r: (r["scenario"], r["controller"])):
+        parts.append(
+            f'<tr><td class="l">{_e(a["controller"])}</td><td class="l">{_e(a["scenario"])}</td>'
+            f"<td>{a['n']}</td><td>{_deg(a['nominal_tilt_max_deg'])}</td>"
+            f"<td>{_deg(a['tilt_max_deg_p50'])}</td><td>{_deg(a['tilt_max_deg_p90'])}</td>"
+            f"<td>{_deg(a['tilt_max_deg_max'])}</td><td>{_deg(a['roll_rmse_deg_p90'])}</td>"
+            f"<td>{_deg(a['pitch_rmse_deg_p90'])}</td></tr>"
+        )
+    parts.append("</table>")
+    parts.append(
+        "<p>largest tilt: each flight's largest true angle between the vehicle's z axis and the "
+        "vertical, arccos(cos φ cos θ), from the start of the mission.</p>"
+    )
+    return "\n".join(parts)
+
+
 def _campaign_html(data: CampaignData, png: bytes, k: int) -> str:
     meta = data.meta
     desc = ", ".join(f"{key} {meta[key]}" for key in ("vehicle", "family", "n", "seed") if key in meta)
@@ -905,6 +934,8 @@ def _campaign_html(data: CampaignData, png: bytes, k: int) -> str:
             _summary_table_html(data.summary),
             "<h4>Which comparisons RAC loses</h4>",
             _losses_html(data.summary),
+            "<h4>How level the vehicle stayed</h4>",
+            _attitude_html(data.rows),
         ]
     )
 

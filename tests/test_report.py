@@ -225,6 +225,9 @@ def test_report_claims_and_tables(small_report: tuple[int, Path, str], campaign_
     assert str(campaign_dir) in text
     assert "Which comparisons RAC loses" in text
     assert "p90" in text
+    # the attitude table: one row per controller and scenario of the campaign, in degrees
+    level = text[text.index("How level the vehicle stayed") :]
+    assert "largest tilt, nominal" in level and re.search(r"<td>\d+\.\d°</td>", level)
 
 
 @pytest.fixture
@@ -283,3 +286,8 @@ def test_bad_names_fail_before_flying(tmp_path: Path, capsys: pytest.CaptureFixt
     assert rc == 2 and "--controllers lqr" in err
     rc, err = _err(capsys, "--out", str(tmp_path / "r.html"), "--scenarios", "S3")
     assert rc == 2 and "--scenarios S3" in err
+
+
+def test_a_campaign_from_before_the_attitude_columns_is_still_reported() -> None:
+    html = report._attitude_html([{"plant": "-1", "scenario": "S2", "controller": "pid", "z_rmse": "0.01"}])
+    assert "no attitude columns" in html and "<table>" not in html
