@@ -48,6 +48,7 @@ from firmware_bridge.link import TopsideLink
 from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
 from sitl.firmware import FirmwareEmulator
 from sitl.linkfaults import LinkFaults
+from sitl.plant import initial_eta
 from sitl.scenarios import Scenario, get_scenario
 from sitl.simulator import Simulator
 
@@ -335,7 +336,7 @@ def fly_scenario(
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     truth = plant if plant is not None else config.plant
-    eta0 = [0.0, 0.0, sc.initial_depth_m, 0.0, 0.0, math.radians(sc.initial_yaw_deg)]
+    eta0 = initial_eta(truth, sc.initial_depth_m, math.radians(sc.initial_yaw_deg))
     sim = Simulator(truth, seed=seed, eta0=eta0, events=sc.events_for(truth))
     ref_yaw = None if sc.reference_yaw_deg is None else math.radians(sc.reference_yaw_deg)
     vehicle = Vehicle(

@@ -109,6 +109,27 @@ def restoring_forces(
     )
 
 
+def rest_attitude(
+    W_n: float,
+    B_n: float,
+    r_g_m: np.ndarray | tuple[float, float, float],
+    r_b_m: np.ndarray | tuple[float, float, float],
+) -> tuple[float, float] | None:
+    """(φ, θ) at which the restoring moments of :func:`restoring_forces` vanish with the vehicle
+    upright, or None when it has no upright rest (its weighted CG at or above its buoyancy's).
+
+    The moments are (W r_g − B r_b) × Rᵀe₃, zero when the body's down direction
+    Rᵀe₃ = (−sin θ, cos θ sin φ, cos θ cos φ) is parallel to a = W r_g − B r_b, and stable when
+    it points along a: θ = −asin(a_x / |a|), φ = atan2(a_y, a_z), with a_z > 0. A payload
+    forward (x_g > 0) rests nose down (θ < 0), one to starboard rests rolled to starboard (φ > 0).
+    """
+    a = [W_n * float(g) - B_n * float(b) for g, b in zip(r_g_m, r_b_m, strict=True)]
+    norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    if not (math.isfinite(norm) and a[2] > 0.0):
+        return None
+    return math.atan2(a[1], a[2]), -math.asin(a[0] / norm)
+
+
 def J_transpose_apply(eta: np.ndarray, tau_eta: np.ndarray) -> list[float]:
     """Jᵀ(η) τ(η) in plain floats: the body-frame command of paper eq. (15), τ = Jᵀ(η) τ(η).
 

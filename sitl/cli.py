@@ -243,6 +243,7 @@ class _TruthLog:
 
 async def _run(args: argparse.Namespace) -> int:
     from sitl.firmware import UartPacedStream, run_firmware
+    from sitl.plant import initial_eta
     from sitl.simulator import Simulator
 
     try:
@@ -307,7 +308,7 @@ async def _run(args: argparse.Namespace) -> int:
         sim = Simulator(
             plant,
             seed=args.seed,
-            eta0=[0.0, 0.0, depth_m, 0.0, 0.0, math.radians(yaw_deg)],
+            eta0=initial_eta(plant, depth_m, math.radians(yaw_deg)),
             events=events,
         )
     except ValueError as exc:  # a fault on a thruster the plant does not have

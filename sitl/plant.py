@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.config import PlantConfig
-from autopilot.kinematics import J, restoring_forces, rotation_nb, wrap_pi
+from autopilot.kinematics import J, rest_attitude, restoring_forces, rotation_nb, wrap_pi
 from autopilot.thrusters import ThrustCurve
 
 _ZERO6 = [0.0] * 6
@@ -109,6 +109,19 @@ def coriolis(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 def effective_buoyancy(B_n: float, z_m: float, surface_band_m: float) -> float:
     """Buoyancy as the hull leaves the water: B · clip(1 + z/band, 0, 1) (z < 0 is above)."""
     return B_n * min(max(1.0 + z_m / surface_band_m, 0.0), 1.0)
+
+
+def initial_eta(cfg: PlantConfig, depth_m: float = 0.0, yaw_rad: float = 0.0) -> list[float]:
+    """η(0) of a vehicle put in the water and left to settle before it is armed: at ``depth_m``
+    and heading ``yaw_rad``, at the roll and pitch where its restoring moments vanish
+    (:func:`autopilot.kinematics.rest_attitude`, with the buoyancy it has at that depth). A
+    centre of gravity off the vertical through the centre of buoyancy (a payload off centre)
+    rests tilted; on the vertical, level. A plant with no upright rest (CG at or above the
+    centre of buoyancy) starts level, and starts to capsize with the scenario."""
+    B_eff = effective_buoyancy(cfg.buoyancy_n, depth_m, cfg.surface_band_m)
+    rest = rest_attitude(cfg.weight_n, B_eff, cfg.r_g_m, cfg.r_b_m)
+    phi, theta = rest if rest is not None else (0.0, 0.0)
+    return [0.0, 0.0, float(depth_m), phi, theta, float(yaw_rad)]
 
 
 def plant_params(cfg: PlantConfig) -> PlantParams:

@@ -3,6 +3,9 @@
 A scenario is: the vehicle's initial state, the reference mission (depth/yaw waypoints with
 hold times), and the disturbances the plant applies. Event times count from the moment the
 vehicle is armed (the firmware's first armed command), which is also when the mission starts.
+The initial state is the depth and heading given here, at rest: roll and pitch are the plant's
+own hydrostatic rest (``sitl.plant.initial_eta``), level for a vehicle whose centre of gravity
+is under its centre of buoyancy, tilted towards a payload off centre.
 
 The reference (paper, Section V): surface → 0.3 m, hold, → 0.2 m, hold; yaw held at 0° from an
 initial offset. The pushes of S1 are 25 % of the vehicle's weight (on Leonard 28 kg · 9.81 m/s² ·

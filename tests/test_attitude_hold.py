@@ -20,10 +20,12 @@ from autopilot.flight import fly_scenario
 from sitl.family import perturb
 
 # Largest |roll| or |pitch| (degrees, true attitude) after the first 10 s of S1-C2, CG shifted
-# +3 cm in x and y, SITL seed 1. Measured 2026-12-21 with the gains of the vehicle file (below);
+# +3 cm in x and y, SITL seed 1; the plant starts at rest, rolled 71.7° and pitched −43.5°
+# (sitl.plant.initial_eta; until 2026-12-21 it started level and npdgb measured 20.1°).
+# Measured 2026-12-21 with the gains of the vehicle file (below);
 # with the hand-set attitude gains before, 55.9 (rac), 32.7 (raci), 179.0 (smc), 176.3 (npdgb),
 # 178.6 (pid) and 1.0 (ardusub, whose gains did not change).
-MEASURED_DEG = {"rac": 8.3, "raci": 1.1, "smc": 18.9, "npdgb": 20.1, "pid": 1.2, "ardusub": 1.0}
+MEASURED_DEG = {"rac": 8.3, "raci": 1.1, "smc": 18.9, "npdgb": 20.4, "pid": 1.2, "ardusub": 1.0}
 """The laws with an integral (raci, pid, ardusub) hold level; rac's Λ rises until the tilt is a
 few degrees; smc and npdgb are fixed proportional laws and keep a steady tilt."""
 MARGIN = 1.15

@@ -14,6 +14,7 @@ from autopilot.kinematics import (
     J_inv,
     attitude_transform,
     attitude_transform_inv,
+    rest_attitude,
     restoring_forces,
     rotation_nb,
     wrap_pi,
@@ -147,3 +148,38 @@ def test_j_transpose_apply_equals_the_matrix_product_up_to_the_clamp() -> None:
             tau = rng.normal(size=6) * 50
             expected = J(eta).T @ tau
             np.testing.assert_allclose(J_transpose_apply(eta, tau), expected, rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    cg=st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05), st.floats(0.002, 0.08)),
+    cb=st.tuples(st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.floats(-0.02, 0.0)),
+    psi=st.floats(-math.pi, math.pi),
+)
+def test_the_rest_attitude_zeroes_the_restoring_moments_and_is_stable(
+    cg: tuple[float, float, float], cb: tuple[float, float, float], psi: float
+) -> None:
+    rest = rest_attitude(W_N, B_N, cg, cb)
+    assert rest is not None  # CG below the centre of buoyancy: an upright rest exists
+    phi, theta = rest
+    eta = np.array([0.0, 0.0, 0.0, phi, theta, psi])
+    np.testing.assert_allclose(restoring_forces(eta, W_N, B_N, cg, cb)[3:], 0.0, atol=1e-9)
+    # stable: tilting away from it in roll or pitch brings a moment back (M ν̇ = −g)
+    for axis in (3, 4):
+        for step in (-0.05, 0.05):
+            tilted = eta.copy()
+            tilted[axis] += step
+            assert math.copysign(1.0, restoring_forces(tilted, W_N, B_N, cg, cb)[axis]) == math.copysign(
+                1.0, step
+            )
+
+
+def test_a_payload_off_centre_rests_the_vehicle_tilted_towards_it() -> None:
+    assert rest_attitude(W_N, B_N, R_G, R_B) == (0.0, -0.0)  # on the vertical: level
+    phi, theta = rest_attitude(W_N, B_N, (0.03, 0.0, 0.05), R_B)  # nose heavy
+    assert phi == 0.0 and theta == pytest.approx(-math.atan2(0.03, 0.05))
+    phi, theta = rest_attitude(W_N, B_N, (0.0, 0.03, 0.05), R_B)  # starboard heavy
+    assert phi == pytest.approx(math.atan2(0.03, 0.05)) and theta == 0.0
+    # CG at or above the centre of buoyancy: no upright rest
+    assert rest_attitude(W_N, B_N, (0.01, 0.0, -0.01), R_B) is None
+    assert rest_attitude(W_N, W_N, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) is None

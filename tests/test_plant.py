@@ -443,3 +443,33 @@ def test_default_integration_matches_a_fine_reference(vehicle: str) -> None:
     assert pos_max <= 1e-3 and att_max <= 1e-4  # the required bounds
     assert pos_err_m < pos_max
     assert att_err_rad < att_max
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_a_payload_off_centre_starts_at_rest_not_level(vehicle: str) -> None:
+    """η(0) of the SITL (sitl.plant.initial_eta, what `autopilot scenario` and the lockstep runner
+    both start from) is where the plant rests: left alone, thrusters neutral, it stays there,
+    where the level start it had until 2026-12-21 swings it through tens of degrees."""
+    from sitl.plant import initial_eta
+    from sitl.simulator import Simulator
+
+    shifted = dataclasses.replace(
+        neutral_variant(PLANTS[vehicle]), r_g_m=tuple(np.add(PLANTS[vehicle].r_g_m, (0.02, -0.025, 0.0)))
+    )
+    eta0 = initial_eta(shifted, 1.0, 0.3)
+    assert eta0[2] == 1.0 and eta0[5] == 0.3 and abs(eta0[3]) > 0.2 and abs(eta0[4]) > 0.1
+
+    def swing_deg(start: list[float]) -> float:
+        sim = Simulator(shifted, seed=1, eta0=start)
+        worst = 0.0
+        for _ in range(100):  # 5 s, neutral
+            sim.advance(None, 0.05)
+            worst = max(worst, float(np.abs(sim.truth.eta[3:5] - np.asarray(eta0[3:5])).max()))
+        return math.degrees(worst)
+
+    assert swing_deg(eta0) < 1e-9  # measured 3e-15 (leonard) and 1e-14 (bluerov2_heavy)
+    # from level it swings through at least its rest tilt (measured: 26.3° of 26.6°, 67.7° of 68.2°)
+    rest_deg = math.degrees(max(abs(eta0[3]), abs(eta0[4])))
+    assert swing_deg([0.0, 0.0, 1.0, 0.0, 0.0, 0.3]) > 0.95 * rest_deg
+    # the nominal vehicle has its CG under its centre of buoyancy: it rests level
+    assert initial_eta(PLANTS[vehicle]) == [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
