@@ -127,7 +127,7 @@ def rest_attitude(
     norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
     if not (math.isfinite(norm) and a[2] > 0.0):
         return None
-    return math.atan2(a[1], a[2]), -math.asin(a[0] / norm)
+    return math.atan2(a[1], a[2]) + 0.0, -math.asin(a[0] / norm) + 0.0  # + 0.0: no −0.0 for level
 
 
 def J_transpose_apply(eta: np.ndarray, tau_eta: np.ndarray) -> list[float]:

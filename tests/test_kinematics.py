@@ -175,7 +175,8 @@ def test_the_rest_attitude_zeroes_the_restoring_moments_and_is_stable(
 
 
 def test_a_payload_off_centre_rests_the_vehicle_tilted_towards_it() -> None:
-    assert rest_attitude(W_N, B_N, R_G, R_B) == (0.0, -0.0)  # on the vertical: level
+    level = rest_attitude(W_N, B_N, R_G, R_B)  # on the vertical: level, and +0.0 (not −0.0)
+    assert level == (0.0, 0.0) and all(math.copysign(1.0, a) == 1.0 for a in level)
     phi, theta = rest_attitude(W_N, B_N, (0.03, 0.0, 0.05), R_B)  # nose heavy
     assert phi == 0.0 and theta == pytest.approx(-math.atan2(0.03, 0.05))
     phi, theta = rest_attitude(W_N, B_N, (0.0, 0.03, 0.05), R_B)  # starboard heavy
