@@ -486,8 +486,9 @@ def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
 
 def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     """Per controller and scenario: how level the plants stayed. The largest true tilt of each
-    flight (``tilt_max_deg``) on the nominal plant and its p50/p90/max over the family, and the
-    p90 of the family's roll and pitch RMSE in degrees (every scenario holds both at 0)."""
+    flight after its first 10 s (``tilt_max_deg``, ``flight.TILT_FROM_S``) on the nominal plant
+    and its p50/p90/max over the family, and the p90 of the family's roll and pitch RMSE in
+    degrees (every scenario holds both at 0)."""
     groups: dict[tuple[str, str], dict[str, list[float]]] = {}
     for r in rows:
         key = (r["controller"], r["scenario"])
@@ -526,7 +527,7 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
 def attitude_markdown(table: Sequence[Mapping[str, Any]]) -> str:
     """:func:`attitude` as a Markdown table, one row per scenario and controller."""
     lines = [
-        "| scenario | controller | largest tilt, nominal (°) | p50 (°) | p90 (°) | max (°)"
+        "| scenario | controller | largest tilt after 10 s, nominal (°) | p50 (°) | p90 (°) | max (°)"
         " | p90 roll RMSE (°) | p90 pitch RMSE (°) |",
         "|---|---|---|---|---|---|---|---|",
     ]

@@ -56,6 +56,9 @@ TOPSIDE_HEARTBEAT_S = 1.0
 """The service's HEARTBEAT period on the firmware link (autopilot.service), in plant time here."""
 SPARE_S = 5.0
 """Plant time allowed beyond the scenario's duration for calibration before arming."""
+TILT_FROM_S = 10.0
+"""Mission time after which a flight's largest tilt is taken: the plant starts at its rest
+attitude (tilted when its CG is off centre) and a law is given this long to right it."""
 TRACE_AXES = (2, 5)
 """z and yaw: what the paper's scenarios control and the report plots."""
 
@@ -133,7 +136,8 @@ class FlightResult:
     included; this is how far the vehicle really was from its reference). Also roll and pitch,
     which the paper's scenarios hold level but Table III does not report."""
     max_tilt_rad: float | None = None
-    """The plant's largest true tilt from level (arccos(cos φ cos θ)) over the recorded steps."""
+    """The plant's largest true tilt from level (arccos(cos φ cos θ)) over the recorded steps
+    from ``TILT_FROM_S`` of mission time on (None for a shorter flight)."""
 
 
 class TraceRecorder:
@@ -383,7 +387,8 @@ class TruthRecorder:
     """A step hook: the vehicle's own indices, against the plant's true η instead of its
     estimate, at the steps the vehicle's recorder records (depth e_z = z_d − z, yaw wrapped),
     and how level the vehicle really stayed: roll and pitch against their reference, and the
-    largest tilt of its z axis from the vertical, arccos(cos φ cos θ)."""
+    largest tilt of its z axis from the vertical, arccos(cos φ cos θ), once ``TILT_FROM_S`` of
+    the mission have passed."""
 
     AXES: ClassVar[dict[str, int]] = {"z": 2, "roll": 3, "pitch": 4, "yaw": 5}
 
@@ -402,6 +407,8 @@ class TruthRecorder:
         e = {a: wrap_pi(float(eta_d[i] - eta[i])) for a, i in self.AXES.items()}
         e["z"] = float(eta_d[2] - eta[2])
         self.recorder.add(t_s, e, {a: float(r.tau_eta[i]) for a, i in self.AXES.items()})
+        if t_s < TILT_FROM_S:
+            return
         tilt = math.acos(max(-1.0, min(1.0, math.cos(float(eta[3])) * math.cos(float(eta[4])))))
         if self.max_tilt_rad is None or tilt > self.max_tilt_rad:
             self.max_tilt_rad = tilt

@@ -900,7 +900,7 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
     if not rows or "tilt_max_deg" not in rows[0]:
         return "<p>This campaign's runs.csv has no attitude columns (written before they were recorded).</p>"
     head = (
-        "controller", "scenario", "n", "largest tilt, nominal", "p50", "p90", "max",
+        "controller", "scenario", "n", "largest tilt after 10 s, nominal", "p50", "p90", "max",
         "p90 roll RMSE", "p90 pitch RMSE",
     )  # fmt: skip
     parts = ["<table><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
@@ -915,7 +915,9 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
     parts.append("</table>")
     parts.append(
         "<p>largest tilt: each flight's largest true angle between the vehicle's z axis and the "
-        "vertical, arccos(cos φ cos θ), from the start of the mission.</p>"
+        "vertical, arccos(cos φ cos θ), once 10 s of the mission have passed (every plant starts at "
+        "its rest attitude, tilted when its CG is off centre); roll and pitch RMSE: over the whole "
+        "mission, against level.</p>"
     )
     return "\n".join(parts)
 

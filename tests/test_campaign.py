@@ -133,12 +133,12 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
     )
     for r in rows:
         tilt, roll, pitch = (float(r[k]) for k in ("tilt_max_deg", "roll_rmse", "pitch_rmse"))
-        # the tilt is at least each axis' RMS, and the family (CG up to 3 cm off) tilts Leonard
-        assert tilt >= math.degrees(max(roll, pitch)) > 0.0
+        assert tilt > 0.0 and roll > 0.0 and pitch > 0.0
     nominal = next(float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) == NOMINAL)
     family = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL]
-    # measured 2026-12-21: nominal 0.31°; the family's worst (CG +2.5 cm x, −2.8 cm y) 47.1°,
-    # which Leonard's roll and pitch authority cannot hold level
+    # measured 2026-12-21 (after the first 10 s): nominal 0.31°; the family's worst (CG +2.5 cm x,
+    # −2.8 cm y, raised 1.8 cm: at rest 50° off level) 43.8°, which Leonard's roll and pitch
+    # authority (6.6 and 7.5 N·m, against the 8–9 N·m the shift weighs) cannot bring level
     assert nominal < 0.4 and max(family) > 40.0
     (level,) = attitude(rows)
     assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)

@@ -227,7 +227,7 @@ def test_report_claims_and_tables(small_report: tuple[int, Path, str], campaign_
     assert "p90" in text
     # the attitude table: one row per controller and scenario of the campaign, in degrees
     level = text[text.index("How level the vehicle stayed") :]
-    assert "largest tilt, nominal" in level and re.search(r"<td>\d+\.\d°</td>", level)
+    assert "largest tilt after 10 s, nominal" in level and re.search(r"<td>\d+\.\d°</td>", level)
 
 
 @pytest.fixture
