@@ -404,8 +404,11 @@ class TruthRecorder:
             return
         self._seen_s = t_s
         eta, eta_d = flight.sim.truth.eta, r.reference.eta_d
-        e = {a: wrap_pi(float(eta_d[i] - eta[i])) for a, i in self.AXES.items()}
-        e["z"] = float(eta_d[2] - eta[2])
+        # the angles (η indices 3–5) wrapped, depth as it is
+        e = {
+            a: wrap_pi(float(eta_d[i] - eta[i])) if i >= 3 else float(eta_d[i] - eta[i])
+            for a, i in self.AXES.items()
+        }
         self.recorder.add(t_s, e, {a: float(r.tau_eta[i]) for a, i in self.AXES.items()})
         if t_s < TILT_FROM_S:
             return
