@@ -51,6 +51,7 @@ from autopilot.config import (
     read_yaml,
 )
 from autopilot.flight import fly_scenario
+from autopilot.kinematics import restoring_forces
 from sitl.disturbances import ParameterChange
 from sitl.family import FamilySpec, load_spec, perturb, sample_family
 from sitl.scenarios import SCENARIOS, get_scenario
@@ -62,6 +63,9 @@ INDICES = ("rmse", "iae", "ise", "energy", "max_abs_e", "settle_s")
 ATTITUDE_AXES = ("roll", "pitch")
 """Held level by every scenario and reported beside z and yaw (true, from the plant): a law
 that tracks depth while the vehicle lies on its side is not tracking."""
+ATTITUDE_INDICES = ("rmse", "energy")
+"""Per attitude axis: the RMSE against the true attitude and ∫|τ|dt (what `autopilot tune
+--axes roll,pitch` minimises and budgets)."""
 KEY_COLUMNS = ("plant", "scenario", "controller", "seed")
 SPEC_KEYS = ("vehicle", "family", "n", "seed", "scenarios", "controllers", "seeds")
 
@@ -107,8 +111,11 @@ def run_task(task: Task) -> dict[str, Any]:
         frac = r.trace.fraction_at(j, lam_max) if (lam_max is not None and r.trace is not None) else math.nan
         row[f"{axis}_lambda_at_max"] = "" if math.isnan(frac) else repr(frac)
     for axis in ATTITUDE_AXES:
-        v = r.true_axes.get(axis, {}).get("rmse")
-        row[f"{axis}_rmse"] = "" if v is None else repr(float(v))
+        for name in ATTITUDE_INDICES:
+            v = r.true_axes.get(axis, {}).get(name)
+            row[f"{axis}_{name}"] = "" if v is None else repr(float(v))
+    for axis, m in zip(ATTITUDE_AXES, static_attitude_moments_nm(plant, task.scenario), strict=True):
+        row[f"static_{axis}_nm"] = repr(m)
     row["tilt_max_deg"] = "" if r.max_tilt_rad is None else repr(math.degrees(r.max_tilt_rad))
     for name, v in task.plant_values.items():
         row[f"p_{name}"] = repr(float(v))
@@ -117,18 +124,34 @@ def run_task(task: Task) -> dict[str, Any]:
 
 def static_depth_force_n(plant: PlantConfig, scenario: str) -> float:
     """|B − W| the depth axis must hold for the scenario on this plant (after any buoyancy step)."""
+    return abs(_scenario_buoyancy_n(plant, scenario) - plant.weight_n)
+
+
+def _scenario_buoyancy_n(plant: PlantConfig, scenario: str) -> float:
     B = plant.buoyancy_n
     for ev in get_scenario(scenario).events_for(plant):
         if isinstance(ev, ParameterChange) and ev.buoyancy_n is not None:
             B = ev.buoyancy_n
-    return abs(B - plant.weight_n)
+    return B
+
+
+def static_attitude_moments_nm(plant: PlantConfig, scenario: str) -> tuple[float, float]:
+    """|roll|, |pitch| moment the law must hold to keep this plant level in the scenario (after
+    any buoyancy step): g(η)'s moments at φ = θ = 0, −(y_g W − y_b B) and x_g W − x_b B
+    (Fossen eq. 4.6). A CG off the vertical through the centre of buoyancy needs it for the
+    whole flight; a law that lets the vehicle hang at its rest attitude spends less."""
+    g = restoring_forces(
+        np.zeros(6), plant.weight_n, _scenario_buoyancy_n(plant, scenario), plant.r_g_m, plant.r_b_m
+    )
+    return abs(float(g[3])), abs(float(g[4]))
 
 
 def columns(dimension_names: Sequence[str]) -> list[str]:
     cols = [*KEY_COLUMNS, "completed", "duration_s", "static_z_n", "authority_z_n"]
     cols += [f"{a}_{n}" for a in AXES_REPORTED for n in INDICES]
     cols += [f"{a}_lambda_at_max" for a in AXES_REPORTED]
-    cols += [f"{a}_rmse" for a in ATTITUDE_AXES] + ["tilt_max_deg"]
+    cols += [f"{a}_{n}" for a in ATTITUDE_AXES for n in ATTITUDE_INDICES]
+    cols += [f"static_{a}_nm" for a in ATTITUDE_AXES] + ["tilt_max_deg"]
     cols += [f"p_{n}" for n in dimension_names]
     return cols
 

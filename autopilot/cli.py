@@ -230,7 +230,7 @@ def _robustness_commands(sub: Any) -> None:
 
     tu = sub.add_parser(
         "tune",
-        help="tune a controller's z and yaw gains for p90 RMSE over a training plant family",
+        help="tune a controller's z and yaw (or roll and pitch) gains for p90 RMSE over a training family",
         description="Robust tuning (autopilot/tune.py): Optuna's TPE minimises the p90 RMSE over "
         "training plants (seed 1) under an energy cap shared by every law; writes a gains block for "
         "the vehicle file and a record of how it was found.",
@@ -240,6 +240,13 @@ def _robustness_commands(sub: Any) -> None:
     )
     tu.add_argument("--controller", required=True, choices=CONTROLLERS, help="the law to tune")
     tu.add_argument("--family", default="standard", metavar="SPEC", help="family spec (default: standard)")
+    tu.add_argument(
+        "--axes",
+        default="z,yaw",
+        choices=("z,yaw", "roll,pitch"),
+        help="the axes searched (default z,yaw, the paper's; roll,pitch: the attitude held level, "
+        "scored on the true roll and pitch RMSE; the other axes keep the vehicle file's gains)",
+    )
     tu.add_argument(
         "--trials",
         type=count(0, 100000),

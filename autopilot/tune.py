@@ -2,7 +2,9 @@
 
     autopilot tune --vehicle leonard --controller raci [--trials 30] [--plants 10] [--out DIR]
 
-What is optimised, for each controlled axis of the paper (depth z and yaw):
+What is optimised, for each controlled axis of the paper (depth z and yaw; with ``--axes
+roll,pitch`` the attitude held level instead, scored on depth's scenarios by the RMSE against the
+plant's true roll and pitch, the other axes keeping the file's gains):
 
 - the objective is the **p90 of RMSE over a training family**: for each scenario, the first
   ``--plants`` members of the family (seed 1) whose thrusters can hold that scenario's static
@@ -66,7 +68,15 @@ from sitl.family import FamilySpec, sample_family
 AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
     "z": ("paper-reference", "S1-C1", "S2"),
     "yaw": ("paper-reference", "S1-C2", "S2"),
+    # no paper scenario exercises roll and pitch: every one holds them at 0 while the plant's
+    # CG shift leans on them all flight and S1-C1's pushes and S2's buoyancy step load the
+    # vertical thrusters they share with depth, so they are scored on depth's scenarios
+    "roll": ("paper-reference", "S1-C1", "S2"),
+    "pitch": ("paper-reference", "S1-C1", "S2"),
 }
+AXIS_SETS: dict[str, tuple[str, ...]] = {"z,yaw": ("z", "yaw"), "roll,pitch": ("roll", "pitch")}
+"""What ``--axes`` accepts: the paper's two axes, or the attitude held level, each a pair of
+studies flown together (their trials share flights)."""
 BUDGET_FRACTION = 0.4
 """Mean |τ| allowed beyond the static need, as a fraction of the axis' authority (every law)."""
 LAMBDA_AT_MAX_SHARE = {("raci", "z"): 0.2}
@@ -133,6 +143,18 @@ SPACES["raci"] = {
     "Gamma_b": (0.05, 100.0, True, "A"),
     "leak": (0.005, 5.0, True, "1"),
 }
+ATTITUDE_SPACES: dict[str, Space] = {
+    # ArduSub's attitude is its angle P (ATC_ANG_RLL_P, default 6) feeding a rate PID
+    # (ATC_RAT_RLL_P/I/D, 0.135/0.09/0.0036, scaled by the authority): no third loop, so its
+    # acceleration gains stay 0 and the rate D is searched instead
+    "ardusub": {
+        "pos_p": (0.3, 30.0, True, "1"),
+        "vel_p": (0.01, 2.0, True, "1"),
+        "vel_i": (0.005, 2.0, True, "1"),
+        "vel_d": (0.0001, 0.05, True, "1"),
+    },
+}
+"""Roll and pitch spaces where the law's structure differs there; the others use SPACES."""
 FIXED = {"raci": {"bias_max": ("A", 1.0)}}
 """Bounds that are physics, not gains: |d̂| ≤ the axis' authority."""
 
@@ -155,7 +177,10 @@ def space_for(controller: str, config: VehicleConfig, axis: str) -> dict[str, Bo
         )
     A = axis_authority(config.thrusters, AXES.index(axis))
     out = {}
-    for name, (lo, hi, log, unit) in SPACES[controller].items():
+    space = SPACES[controller]
+    if axis in ("roll", "pitch"):
+        space = ATTITUDE_SPACES.get(controller, space)
+    for name, (lo, hi, log, unit) in space.items():
         k = A if unit == "A" else 1.0
         out[name] = Bounds(lo * k, hi * k, log)
     return out
@@ -167,13 +192,18 @@ def file_start(
     """The vehicle file's gains for ``controller`` on ``axis``, as the searched parameters: the
     first trial of a new study. A value outside its range, or on an edge of it (``on_edge``),
     widens that side (``WIDEN`` beyond the value), so that the trial is the file's gains exactly
-    and does not sit on an edge: a retune may keep it (``_keep_or_replace``)."""
+    and does not sit on an edge: a retune may keep it (``_keep_or_replace``). A gain the file has
+    at 0 on a log range (Leonard's hand-set roll and pitch PID had no integral) cannot be drawn:
+    it starts at the bottom of its range, the nearest gain the search can give (and that range
+    widens beneath it, as for any file gain on an edge)."""
     params = getattr(config.autopilot, controller).get(axis)
     if params is None:
         raise TuneError(f"{config.path}: no {controller} gains for axis {axis} to start the search from")
     start = {}
     for name, b in bounds.items():
         v = float(getattr(params, name))
+        if b.log and v <= 0.0:
+            v = b.low
         side = "low" if v < b.low else "high" if v > b.high else on_edge(v, b)
         if side == "low":
             b.low = v / WIDEN
@@ -185,10 +215,12 @@ def file_start(
 
 def run_energy_cap(config: VehicleConfig, axis: str, row: Mapping[str, Any]) -> float:
     """The ∫|τ|dt one run may use, the same for every law: over the run's duration, the static
-    force the plant needs (|B − W| for depth, with any buoyancy step of the scenario; 0 for
-    yaw) plus ``BUDGET_FRACTION`` of the axis' authority."""
+    force the plant needs (|B − W| for depth, with any buoyancy step of the scenario; the
+    moment that holds its CG shift level for roll and pitch; 0 for yaw) plus
+    ``BUDGET_FRACTION`` of the axis' authority."""
     A = axis_authority(config.thrusters, AXES.index(axis))
-    static = float(row.get("static_z_n") or 0.0) if axis == "z" else 0.0
+    column = {"z": "static_z_n", "roll": "static_roll_nm", "pitch": "static_pitch_nm"}.get(axis)
+    static = float(row.get(column) or 0.0) if column else 0.0
     return (static + BUDGET_FRACTION * A) * float(row.get("duration_s") or 60.0)
 
 
@@ -632,7 +664,7 @@ def apply_to_vehicle_file(path: Path, block: str, controller: str) -> None:
 
 def write_record(record: Mapping[str, Any], out_dir: Path, config: VehicleConfig) -> tuple[Path, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = f"{record['vehicle']}-{record['controller']}"
+    stem = record_stem(record)
     rec_path = out_dir / f"tune-{stem}.json"
     rec_path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
     block_path = out_dir / f"gains-{stem}.yaml"
@@ -640,9 +672,21 @@ def write_record(record: Mapping[str, Any], out_dir: Path, config: VehicleConfig
     return rec_path, block_path
 
 
+def record_stem(record: Mapping[str, Any]) -> str:
+    """``<vehicle>-<controller>`` for the paper's axes, ``…-roll-pitch`` for the attitude: a
+    law's two searches are two records, and neither overwrites the other."""
+    axes = tuple(record["axes"])
+    stem = f"{record['vehicle']}-{record['controller']}"
+    return stem if axes == AXIS_SETS["z,yaw"] else f"{stem}-{'-'.join(axes)}"
+
+
 def _n_train(rec: Mapping[str, Any]) -> int:
     tp = rec["train_plants"]
     return min(len(v) for v in tp.values()) if isinstance(tp, Mapping) else len(tp)
+
+
+def _is_attitude(rec: Mapping[str, Any]) -> bool:
+    return tuple(rec["axes"]) == AXIS_SETS["roll,pitch"]
 
 
 def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
@@ -685,15 +729,22 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "tied to λ until 2026-12-16: every flight then started at the floor, a low gain that the noise",
         "raised over tens of seconds), and γ = 0.15 is kept.",
         "",
+        "Roll and pitch (`--axes roll,pitch`, the records titled so) are searched the same way, with",
+        "z and yaw kept at the file's gains: no paper scenario exercises them, so each is scored on",
+        "depth's scenarios by the p90 of its RMSE against the plant's *true* attitude (every scenario",
+        "holds it level, and every plant starts at its rest attitude, tilted when its CG is off",
+        "centre), under the same budget with the moment that holds the plant's CG shift level as its",
+        "static need. A vehicle without such a record holds them with gains set by hand (on the",
+        "BlueROV2 Heavy, ArduSub's default attitude stiffness scaled to the axis authority,",
+        "docs/control.md).",
+        "",
         "Not searched here: the estimator (`estimation.depth_accel_hz` 0.6 Hz, chosen earlier for the",
-        "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), the roll and pitch gains (no paper scenario; on the",
-        "BlueROV2 Heavy every law holds them with ArduSub's default attitude stiffness scaled to the",
-        "axis authority, docs/control.md), and x and y (held only with a position source).",
+        "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), and x and y (held only with a position source).",
         "",
     ]
-    for rec in sorted(records, key=lambda r: (r["vehicle"], r["controller"])):
+    for rec in sorted(records, key=lambda r: (r["vehicle"], r["controller"], _is_attitude(r))):
         out += [
-            f"## {rec['vehicle']}: {rec['controller']}",
+            f"## {rec['vehicle']}: {rec['controller']}" + (", roll and pitch" if _is_attitude(rec) else ""),
             "",
             f"{rec['sampler']}; per scenario the first {_n_train(rec)} training plants that hold it,"
             " of family "
@@ -800,6 +851,7 @@ def cli(args: Any) -> int:
             scheduler=args.scheduler,
             progress=not args.quiet,
             start_from_file=not args.from_scratch,
+            axes=AXIS_SETS[args.axes],
         )
     except TuneError as exc:
         print(f"autopilot: error: {exc}", file=sys.stderr)

@@ -27,7 +27,8 @@ from autopilot.campaign import (
     vehicle_digest,
     with_gains,
 )
-from autopilot.config import ConfigError, load_vehicle
+from autopilot.config import CONFIG_DIR, ConfigError, load_vehicle
+from sitl.family import load_spec, sample_family
 
 SMALL = {
     "vehicle": "leonard",
@@ -131,9 +132,19 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
         workers=2,
         progress=False,
     )
+    leonard = load_vehicle("leonard")
+    spec = load_spec(CONFIG_DIR / "families" / "standard.yaml")
+    members = {m.index: m for m in sample_family(spec, leonard.plant, 3, SMALL["seed"])}
     for r in rows:
         tilt, roll, pitch = (float(r[k]) for k in ("tilt_max_deg", "roll_rmse", "pitch_rmse"))
         assert tilt > 0.0 and roll > 0.0 and pitch > 0.0
+        assert float(r["roll_energy"]) > 0.0 and float(r["pitch_energy"]) > 0.0
+        # the moment that holds the plant level: its weight and buoyancy about their arms
+        p = leonard.plant if int(r["plant"]) == NOMINAL else members[int(r["plant"])].plant
+        (xg, yg, _), (xb, yb, _) = p.r_g_m, p.r_b_m
+        W, B = p.weight_n, p.buoyancy_n
+        assert float(r["static_roll_nm"]) == pytest.approx(abs(yg * W - yb * B), abs=1e-12)
+        assert float(r["static_pitch_nm"]) == pytest.approx(abs(xg * W - xb * B), abs=1e-12)
     nominal = next(float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) == NOMINAL)
     family = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL]
     # measured 2026-12-21 (after the first 10 s): nominal 0.31°; the family's worst (CG +2.5 cm x,

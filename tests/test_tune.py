@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 
 from autopilot.allocation import axis_authority
-from autopilot.campaign import plant_holds
+from autopilot.campaign import plant_holds, with_gains
 from autopilot.config import CONFIG_DIR, load_vehicle
 from autopilot.tune import (
+    AXIS_SCENARIOS,
     BUDGET_FRACTION,
     LAMBDA_AT_MAX_SHARE,
     TRAIN_FAMILY_N,
@@ -328,3 +329,82 @@ def test_zero_trials_on_a_study_without_any_says_what_it_needs(tmp_path: Path) -
     storage = f"sqlite:///{tmp_path / 'empty.sqlite3'}"
     with pytest.raises(TuneError, match=r"--trials 0 re-checks a stored study.*has no finished trial"):
         tune(LEONARD, "smc", FAMILY, trials=0, plants=1, storage=storage, workers=1, progress=False)
+
+
+def test_roll_and_pitch_are_searched_on_their_own_space_and_budget() -> None:
+    """`--axes roll,pitch`: every law's attitude gains, over ranges relative to the attitude
+    authority; ArduSub's attitude is an angle P on a rate PID (no acceleration loop), so its
+    rate D is searched there instead of the depth cascade's acceleration gains."""
+    for law in ("rac", "raci", "smc", "npdgb", "pid"):
+        assert set(space_for(law, LEONARD, "roll")) == set(space_for(law, LEONARD, "z"))
+    A_roll = axis_authority(LEONARD.thrusters, 3)
+    assert space_for("pid", LEONARD, "roll")["kp"].high == pytest.approx(500.0 * A_roll)
+    assert set(space_for("ardusub", LEONARD, "pitch")) == {"pos_p", "vel_p", "vel_i", "vel_d"}
+    assert "acc_p" in space_for("ardusub", LEONARD, "z")
+    # the budget holds the plant's CG shift level, plus the same share of the authority
+    row = {"static_roll_nm": "2.5", "static_pitch_nm": "4.0", "duration_s": "60.0"}
+    assert run_energy_cap(LEONARD, "roll", row) == pytest.approx((2.5 + BUDGET_FRACTION * A_roll) * 60.0)
+    A_pitch = axis_authority(LEONARD.thrusters, 4)
+    assert run_energy_cap(LEONARD, "pitch", row) == pytest.approx((4.0 + BUDGET_FRACTION * A_pitch) * 60.0)
+    assert AXIS_SCENARIOS["roll"] == AXIS_SCENARIOS["pitch"] == AXIS_SCENARIOS["z"]
+
+
+def test_a_gain_the_file_has_off_starts_at_the_bottom_of_its_log_range() -> None:
+    no_integral = with_gains(LEONARD, "pid", {"roll": {"ki": 0.0}})
+    bounds = space_for("pid", no_integral, "roll")
+    low = bounds["ki"].low
+    start = file_start("pid", no_integral, "roll", bounds)
+    # drawable, and off its edge like any file gain on one: the range widened beneath it, not to 0
+    assert start["ki"] == low and bounds["ki"].low == pytest.approx(low / 3.0)
+    assert start["kp"] == no_integral.autopilot.pid["roll"].kp
+
+
+def test_the_attitude_record_is_its_own_file_and_the_cli_offers_both_axis_sets(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from autopilot.tune import AXIS_SETS, record_stem, write_record
+
+    gains = {"roll": {"kp": 12.0}}
+    record = {"vehicle": "leonard", "controller": "pid", "date": "2026-12-21", "gains": gains}
+    assert record_stem({**record, "axes": {"z": {}, "yaw": {}}}) == "leonard-pid"
+    attitude = {**record, "axes": {"roll": {}, "pitch": {}}}
+    rec_path, block_path = write_record(attitude, tmp_path, LEONARD)
+    assert rec_path.name == "tune-leonard-pid-roll-pitch.json"
+    block = block_path.read_text(encoding="utf-8")
+    assert "roll:  {kp: 12, " in block  # the tuned axis from the record, the others from the file
+    assert f"kp: {LEONARD.autopilot.pid['z'].kp:.4g}," in block
+    out = subprocess.run(
+        [sys.executable, "-m", "autopilot.cli", "tune", "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    assert "{" + ",".join(AXIS_SETS) + "}" in out.replace("\n", "").replace(" ", "")
+    bad = subprocess.run(
+        [sys.executable, "-m", "autopilot.cli", "tune", "--controller", "pid", "--axes", "x,y"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "--axes: invalid choice: 'x,y'" in bad.stderr
+
+
+def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -> None:
+    record = tune(
+        LEONARD,
+        "npdgb",
+        FAMILY,
+        trials=2,
+        plants=1,
+        storage=f"sqlite:///{tmp_path / 'att.sqlite3'}",
+        workers=1,
+        progress=False,
+        axes=("roll", "pitch"),
+    )
+    assert list(record["axes"]) == ["roll", "pitch"] and set(record["gains"]) == {"roll", "pitch"}
+    assert record["scenarios"]["roll"] == ["paper-reference", "S1-C1", "S2"]
+    for axis in ("roll", "pitch"):
+        a = record["axes"][axis]
+        # the true attitude RMSE of one training plant, rad: its CG shift tilts it at rest
+        assert 0.0 < min(a["train_p90"].values())
+        assert sum(a["train_p90"].values()) == pytest.approx(a["score"])
+        assert a["energy"] > 0.0
+    doc = tuning_doc([json.loads(json.dumps(record))])
+    assert "## leonard: npdgb, roll and pitch" in doc and "| roll | kp |" in doc
