@@ -452,6 +452,16 @@ def plant_holds(plant: PlantConfig, scenario: str) -> bool:
     return static_depth_force_n(plant, scenario) <= HOLD_MARGIN * axis_authority(plant.thrusters, 2)
 
 
+def plant_levels(plant: PlantConfig, scenario: str) -> bool:
+    """The plant's thrusters can hold it level: the roll and pitch moments of its CG shift
+    (:func:`static_attitude_moments_nm`) within ``HOLD_MARGIN`` of each axis' authority;
+    otherwise no law can, and the plant hangs tilted whatever its gains."""
+    roll_nm, pitch_nm = static_attitude_moments_nm(plant, scenario)
+    return roll_nm <= HOLD_MARGIN * axis_authority(plant.thrusters, 3) and (
+        pitch_nm <= HOLD_MARGIN * axis_authority(plant.thrusters, 4)
+    )
+
+
 def holdable(row: Mapping[str, str]) -> bool:
     """:func:`plant_holds` from a result row's ``static_z_n`` and ``authority_z_n``."""
     static, authority = cell_float(row.get("static_z_n")), cell_float(row.get("authority_z_n"))

@@ -61,7 +61,16 @@ from typing import Any
 import numpy as np
 
 from autopilot.allocation import axis_authority
-from autopilot.campaign import NOMINAL, Task, cell_float, local_pool, plant_holds, run_tasks, with_gains
+from autopilot.campaign import (
+    NOMINAL,
+    Task,
+    cell_float,
+    local_pool,
+    plant_holds,
+    plant_levels,
+    run_tasks,
+    with_gains,
+)
 from autopilot.config import AXES, VehicleConfig
 from sitl.family import FamilySpec, sample_family
 
@@ -343,8 +352,13 @@ def _search(
     # per scenario, the first training plants that can hold it at all (search, then check)
     train: dict[str, list[Any]] = {}
     held: dict[str, list[Any]] = {}
+    # the attitude is scored on plants that can be held level too: on the rest the p90 is the
+    # tilt their CG shift forces beyond the thrusters' authority, the same for any gains
+    level = any(a in ("roll", "pitch") for a in axes)
     for sc in scenarios:
-        ok = [m for m in pool_members if plant_holds(m.plant, sc)]
+        ok = [
+            m for m in pool_members if plant_holds(m.plant, sc) and (not level or plant_levels(m.plant, sc))
+        ]
         train[sc], held[sc] = ok[:plants], ok[plants : plants + check]
 
     def tasks_for(cfg: VehicleConfig, which: Mapping[str, Sequence[Any]] | None, nominal: bool) -> list[Task]:

@@ -21,14 +21,16 @@ from autopilot.campaign import (
     drivers_markdown,
     format_summary,
     parse_campaign,
+    plant_levels,
     read_rows,
     run_campaign,
+    static_attitude_moments_nm,
     summarise,
     vehicle_digest,
     with_gains,
 )
 from autopilot.config import CONFIG_DIR, ConfigError, load_vehicle
-from sitl.family import load_spec, sample_family
+from sitl.family import load_spec, perturb, sample_family
 
 SMALL = {
     "vehicle": "leonard",
@@ -155,6 +157,20 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
     assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)
     assert level["tilt_max_deg_max"] == pytest.approx(max(family))
     assert "| S1-C2 | pid |" in attitude_markdown([level])
+
+
+def test_a_plant_levels_when_its_cg_shift_weighs_less_than_its_attitude_authority() -> None:
+    """Leonard's roll authority is 6.64 N·m (its three vertical thrusters); with the 15 % margin
+    of depth's rule a CG shift to starboard of 2.0 cm (W × 0.020 = 5.5 N·m) can be held level
+    and one of 2.2 cm (6.0 N·m) cannot."""
+    leonard = load_vehicle("leonard")
+    assert plant_levels(leonard.plant, "paper-reference")
+    W = leonard.plant.weight_n
+    for shift_m, levels in ((0.020, True), (0.022, False)):
+        shifted = perturb(leonard.plant, {"cg_y_m": shift_m})
+        roll_nm, pitch_nm = static_attitude_moments_nm(shifted, "S2")
+        assert roll_nm == pytest.approx(W * shift_m) and pitch_nm == pytest.approx(0.0, abs=1e-12)
+        assert plant_levels(shifted, "paper-reference") is levels
 
 
 def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:

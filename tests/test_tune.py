@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.allocation import axis_authority
-from autopilot.campaign import plant_holds, with_gains
+from autopilot.campaign import plant_holds, plant_levels, with_gains
 from autopilot.config import CONFIG_DIR, load_vehicle
 from autopilot.tune import (
     AXIS_SCENARIOS,
@@ -399,6 +399,13 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
         axes=("roll", "pitch"),
     )
     assert list(record["axes"]) == ["roll", "pitch"] and set(record["gains"]) == {"roll", "pitch"}
+    # scored on the first training plants its thrusters can hold at depth *and* level: on the
+    # others the tilt is what the CG shift forces beyond the authority, whatever the gains
+    members = sample_family(FAMILY, LEONARD.plant, TRAIN_FAMILY_N, TRAIN_SEED)
+    for sc, train in record["train_plants"].items():
+        able = [m for m in members if plant_holds(m.plant, sc) and plant_levels(m.plant, sc)]
+        assert train == [able[0].index]
+        assert not plant_levels(members[0].plant, sc) or members[0] is able[0]
     assert record["scenarios"]["roll"] == ["paper-reference", "S1-C1", "S2"]
     for axis in ("roll", "pitch"):
         a = record["axes"][axis]
