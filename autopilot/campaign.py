@@ -42,6 +42,7 @@ import numpy as np
 
 from autopilot.allocation import axis_authority
 from autopilot.config import (
+    AXES,
     CONFIG_DIR,
     CONTROLLERS,
     ConfigError,
@@ -114,8 +115,10 @@ def run_task(task: Task) -> dict[str, Any]:
         for name in ATTITUDE_INDICES:
             v = r.true_axes.get(axis, {}).get(name)
             row[f"{axis}_{name}"] = "" if v is None else repr(float(v))
-    for axis, m in zip(ATTITUDE_AXES, static_attitude_moments_nm(plant, task.scenario), strict=True):
-        row[f"static_{axis}_nm"] = repr(m)
+    moments_nm = static_attitude_moments_nm(plant, task.scenario)
+    for j, axis in enumerate(ATTITUDE_AXES):
+        row[f"static_{axis}_nm"] = repr(moments_nm[j])
+        row[f"authority_{axis}_nm"] = repr(axis_authority(plant.thrusters, AXES.index(axis)))
     row["tilt_max_deg"] = "" if r.max_tilt_rad is None else repr(math.degrees(r.max_tilt_rad))
     for name, v in task.plant_values.items():
         row[f"p_{name}"] = repr(float(v))
@@ -151,7 +154,7 @@ def columns(dimension_names: Sequence[str]) -> list[str]:
     cols += [f"{a}_{n}" for a in AXES_REPORTED for n in INDICES]
     cols += [f"{a}_lambda_at_max" for a in AXES_REPORTED]
     cols += [f"{a}_{n}" for a in ATTITUDE_AXES for n in ATTITUDE_INDICES]
-    cols += [f"static_{a}_nm" for a in ATTITUDE_AXES] + ["tilt_max_deg"]
+    cols += [f"{k}_{a}_nm" for a in ATTITUDE_AXES for k in ("static", "authority")] + ["tilt_max_deg"]
     cols += [f"p_{n}" for n in dimension_names]
     return cols
 
@@ -468,6 +471,16 @@ def holdable(row: Mapping[str, str]) -> bool:
     return not (math.isfinite(static) and math.isfinite(authority)) or static <= HOLD_MARGIN * authority
 
 
+def levels(row: Mapping[str, str]) -> bool:
+    """:func:`plant_levels` from a result row's static moments and attitude authorities."""
+    for axis in ATTITUDE_AXES:
+        static = cell_float(row.get(f"static_{axis}_nm"))
+        authority = cell_float(row.get(f"authority_{axis}_nm"))
+        if math.isfinite(static) and math.isfinite(authority) and static > HOLD_MARGIN * authority:
+            return False
+    return True
+
+
 def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     """Per controller, scenario and axis: nominal RMSE, and p50/p90/max over the family with
     their ratio to nominal (family rows only: plant ≥ 0), and the share of runs with Λ at Λ*."""
@@ -521,16 +534,20 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     """Per controller and scenario: how level the plants stayed. The largest true tilt of each
     flight after its first 10 s (``tilt_max_deg``, ``flight.TILT_FROM_S``) on the nominal plant
     and its p50/p90/max over the family, and the p90 of the family's roll and pitch RMSE in
-    degrees (every scenario holds both at 0)."""
+    degrees (every scenario holds both at 0); and the count of plants whose thrusters can hold
+    them level at all (:func:`levels`) with the p90 of the largest tilt over them, what the gains
+    decide (on the others the CG shift forces a tilt beyond the authority)."""
     groups: dict[tuple[str, str], dict[str, list[float]]] = {}
     for r in rows:
         key = (r["controller"], r["scenario"])
-        g = groups.setdefault(key, {"nom": [], "tilt": [], "roll": [], "pitch": []})
+        g = groups.setdefault(key, {"nom": [], "tilt": [], "roll": [], "pitch": [], "level": []})
         tilt = cell_float(r.get("tilt_max_deg"))
         if int(r["plant"]) == NOMINAL:
             g["nom"].append(tilt)
             continue
         g["tilt"].append(tilt)
+        if levels(r):
+            g["level"].append(tilt)
         for axis in ATTITUDE_AXES:
             g[axis].append(math.degrees(cell_float(r.get(f"{axis}_rmse"))))
 
@@ -552,6 +569,8 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
                 "tilt_max_deg_max": max(tilt) if tilt else math.nan,
                 "roll_rmse_deg_p90": pct(g["roll"], 90),
                 "pitch_rmse_deg_p90": pct(g["pitch"], 90),
+                "levelable": sum(math.isfinite(v) for v in g["level"]),
+                "tilt_max_deg_p90_levelable": pct(g["level"], 90),
             }
         )
     return out
@@ -561,14 +580,15 @@ def attitude_markdown(table: Sequence[Mapping[str, Any]]) -> str:
     """:func:`attitude` as a Markdown table, one row per scenario and controller."""
     lines = [
         "| scenario | controller | largest tilt after 10 s, nominal (°) | p50 (°) | p90 (°) | max (°)"
-        " | p90 roll RMSE (°) | p90 pitch RMSE (°) |",
-        "|---|---|---|---|---|---|---|---|",
+        " | p90 roll RMSE (°) | p90 pitch RMSE (°) | can be held level | p90 of those (°) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for a in sorted(table, key=lambda r: (r["scenario"], r["controller"])):
         lines.append(
             f"| {a['scenario']} | {a['controller']} | {a['nominal_tilt_max_deg']:.1f}"
             f" | {a['tilt_max_deg_p50']:.1f} | {a['tilt_max_deg_p90']:.1f} | {a['tilt_max_deg_max']:.1f}"
-            f" | {a['roll_rmse_deg_p90']:.1f} | {a['pitch_rmse_deg_p90']:.1f} |"
+            f" | {a['roll_rmse_deg_p90']:.1f} | {a['pitch_rmse_deg_p90']:.1f}"
+            f" | {a.get('levelable', '')}/{a['n']} | {a.get('tilt_max_deg_p90_levelable', math.nan):.1f} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -901,7 +901,7 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
         return "<p>This campaign's runs.csv has no attitude columns (written before they were recorded).</p>"
     head = (
         "controller", "scenario", "n", "largest tilt after 10 s, nominal", "p50", "p90", "max",
-        "p90 roll RMSE", "p90 pitch RMSE",
+        "p90 roll RMSE", "p90 pitch RMSE", "can be held level", "p90 of those",
     )  # fmt: skip
     parts = ["<table><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
     for a in sorted(attitude(rows), key=lambda r: (r["scenario"], r["controller"])):
@@ -910,14 +910,17 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
             f"<td>{a['n']}</td><td>{_deg(a['nominal_tilt_max_deg'])}</td>"
             f"<td>{_deg(a['tilt_max_deg_p50'])}</td><td>{_deg(a['tilt_max_deg_p90'])}</td>"
             f"<td>{_deg(a['tilt_max_deg_max'])}</td><td>{_deg(a['roll_rmse_deg_p90'])}</td>"
-            f"<td>{_deg(a['pitch_rmse_deg_p90'])}</td></tr>"
+            f"<td>{_deg(a['pitch_rmse_deg_p90'])}</td><td>{a['levelable']}/{a['n']}</td>"
+            f"<td>{_deg(a['tilt_max_deg_p90_levelable'])}</td></tr>"
         )
     parts.append("</table>")
     parts.append(
         "<p>largest tilt: each flight's largest true angle between the vehicle's z axis and the "
         "vertical, arccos(cos φ cos θ), once 10 s of the mission have passed (every plant starts at "
         "its rest attitude, tilted when its CG is off centre); roll and pitch RMSE: over the whole "
-        "mission, against level.</p>"
+        "mission, against level; can be held level: plants whose CG shift's roll and pitch moments "
+        "are within 85 % of the thrusters' authority on each axis (on the others it forces a tilt "
+        "that no gain can take back), and the p90 of the largest tilt over them.</p>"
     )
     return "\n".join(parts)
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from autopilot.campaign import (
@@ -20,6 +21,7 @@ from autopilot.campaign import (
     drivers,
     drivers_markdown,
     format_summary,
+    levels,
     parse_campaign,
     plant_levels,
     read_rows,
@@ -147,6 +149,7 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
         W, B = p.weight_n, p.buoyancy_n
         assert float(r["static_roll_nm"]) == pytest.approx(abs(yg * W - yb * B), abs=1e-12)
         assert float(r["static_pitch_nm"]) == pytest.approx(abs(xg * W - xb * B), abs=1e-12)
+        assert levels(r) is plant_levels(p, r["scenario"])
     nominal = next(float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) == NOMINAL)
     family = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL]
     # measured 2026-12-21 (after the first 10 s): nominal 0.31°; the family's worst (CG +2.5 cm x,
@@ -156,6 +159,18 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
     (level,) = attitude(rows)
     assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)
     assert level["tilt_max_deg_max"] == pytest.approx(max(family))
+    able = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL and levels(r)]
+    # none of these three can be held level: plant 0's pitch moment is 4.69 N·m against 85 % of
+    # its 5.25 N·m pitch authority (weakened thrusters), plants 1 and 2 weigh 6.0 and 8.4 N·m in roll
+    assert level["levelable"] == len(able) == 0 and math.isnan(level["tilt_max_deg_p90_levelable"])
+    # with rows that can, their p90 is apart from the family's
+    fake = [{**r, "static_roll_nm": "0.5"} for r in rows if int(r["plant"]) != NOMINAL][:2]
+    fake = [{**r, "static_pitch_nm": "0.5"} for r in fake]
+    (some,) = attitude([*rows, *({**r, "plant": str(10 + k)} for k, r in enumerate(fake))])
+    assert some["levelable"] == 2 and some["n"] == 5
+    expected = np.percentile([float(r["tilt_max_deg"]) for r in fake], 90)
+    assert some["tilt_max_deg_p90_levelable"] == pytest.approx(float(expected))
+    assert "| 2/5 |" in attitude_markdown([some])
     assert "| S1-C2 | pid |" in attitude_markdown([level])
 
 
@@ -166,11 +181,11 @@ def test_a_plant_levels_when_its_cg_shift_weighs_less_than_its_attitude_authorit
     leonard = load_vehicle("leonard")
     assert plant_levels(leonard.plant, "paper-reference")
     W = leonard.plant.weight_n
-    for shift_m, levels in ((0.020, True), (0.022, False)):
+    for shift_m, expected in ((0.020, True), (0.022, False)):
         shifted = perturb(leonard.plant, {"cg_y_m": shift_m})
         roll_nm, pitch_nm = static_attitude_moments_nm(shifted, "S2")
         assert roll_nm == pytest.approx(W * shift_m) and pitch_nm == pytest.approx(0.0, abs=1e-12)
-        assert plant_levels(shifted, "paper-reference") is levels
+        assert plant_levels(shifted, "paper-reference") is expected
 
 
 def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:
