@@ -44,7 +44,7 @@ without heaving).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -436,3 +436,19 @@ def axis_authority(thrusters: ThrusterConfig, axis: int) -> float:
         down = -f_min / ci if ci > 0 else -f_max / ci
         best = min(best, up, down)
     return best
+
+
+def load_share(thrusters: ThrusterConfig, tau: np.ndarray | Sequence[float]) -> float:
+    """How much of its thrusters a steady wrench ``tau`` (η order, body frame) takes: the
+    largest f_i ÷ its limit (forward or reverse, with each thruster's efficiency) for
+    f = T⁺τ. Above 1 the allocator cannot deliver it; a campaign asks whether a plant can hold
+    its static load, depth and level together, with a margin."""
+    T = thrusters.effectiveness_matrix()
+    f = (T.T @ np.linalg.inv(T @ T.T)) @ np.asarray(tau, dtype=float)
+    share = 0.0
+    for fi, t in zip(f.tolist(), thrusters.layout, strict=True):
+        limit = (
+            float(thrusters.curve.max_forward_n if fi > 0 else thrusters.curve.max_reverse_n) * t.efficiency
+        )
+        share = max(share, abs(fi) / limit)
+    return share

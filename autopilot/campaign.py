@@ -40,9 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.allocation import axis_authority
+from autopilot.allocation import axis_authority, load_share
 from autopilot.config import (
-    AXES,
     CONFIG_DIR,
     CONTROLLERS,
     ConfigError,
@@ -118,7 +117,7 @@ def run_task(task: Task) -> dict[str, Any]:
     moments_nm = static_attitude_moments_nm(plant, task.scenario)
     for j, axis in enumerate(ATTITUDE_AXES):
         row[f"static_{axis}_nm"] = repr(moments_nm[j])
-        row[f"authority_{axis}_nm"] = repr(axis_authority(plant.thrusters, AXES.index(axis)))
+    row["level_load_share"] = repr(level_load_share(plant, task.scenario))
     row["tilt_max_deg"] = "" if r.max_tilt_rad is None else repr(math.degrees(r.max_tilt_rad))
     for name, v in task.plant_values.items():
         row[f"p_{name}"] = repr(float(v))
@@ -138,14 +137,20 @@ def _scenario_buoyancy_n(plant: PlantConfig, scenario: str) -> float:
     return B
 
 
-def static_attitude_moments_nm(plant: PlantConfig, scenario: str) -> tuple[float, float]:
-    """|roll|, |pitch| moment the law must hold to keep this plant level in the scenario (after
-    any buoyancy step): g(η)'s moments at φ = θ = 0, −(y_g W − y_b B) and x_g W − x_b B
-    (Fossen eq. 4.6). A CG off the vertical through the centre of buoyancy needs it for the
-    whole flight; a law that lets the vehicle hang at its rest attitude spends less."""
-    g = restoring_forces(
+def static_wrench(plant: PlantConfig, scenario: str) -> np.ndarray:
+    """τ that holds the plant still at depth and level in the scenario (after any buoyancy
+    step): g(η) at φ = θ = 0 (Fossen eq. 4.6), B − W on z and the moments of its CG shift."""
+    return restoring_forces(
         np.zeros(6), plant.weight_n, _scenario_buoyancy_n(plant, scenario), plant.r_g_m, plant.r_b_m
     )
+
+
+def static_attitude_moments_nm(plant: PlantConfig, scenario: str) -> tuple[float, float]:
+    """|roll|, |pitch| moment the law must hold to keep this plant level in the scenario:
+    :func:`static_wrench`'s, −(y_g W − y_b B) and x_g W − x_b B. A CG off the vertical through
+    the centre of buoyancy needs it for the whole flight; a law that lets the vehicle hang at its
+    rest attitude spends less."""
+    g = static_wrench(plant, scenario)
     return abs(float(g[3])), abs(float(g[4]))
 
 
@@ -154,7 +159,7 @@ def columns(dimension_names: Sequence[str]) -> list[str]:
     cols += [f"{a}_{n}" for a in AXES_REPORTED for n in INDICES]
     cols += [f"{a}_lambda_at_max" for a in AXES_REPORTED]
     cols += [f"{a}_{n}" for a in ATTITUDE_AXES for n in ATTITUDE_INDICES]
-    cols += [f"{k}_{a}_nm" for a in ATTITUDE_AXES for k in ("static", "authority")] + ["tilt_max_deg"]
+    cols += [f"static_{a}_nm" for a in ATTITUDE_AXES] + ["level_load_share", "tilt_max_deg"]
     cols += [f"p_{n}" for n in dimension_names]
     return cols
 
@@ -455,14 +460,19 @@ def plant_holds(plant: PlantConfig, scenario: str) -> bool:
     return static_depth_force_n(plant, scenario) <= HOLD_MARGIN * axis_authority(plant.thrusters, 2)
 
 
+def level_load_share(plant: PlantConfig, scenario: str) -> float:
+    """How much of its busiest thruster holding the plant at depth *and* level takes: its
+    static wrench at φ = θ = 0 (:func:`static_wrench`) through
+    :func:`autopilot.allocation.load_share`."""
+    return load_share(plant.thrusters, static_wrench(plant, scenario))
+
+
 def plant_levels(plant: PlantConfig, scenario: str) -> bool:
-    """The plant's thrusters can hold it level: the roll and pitch moments of its CG shift
-    (:func:`static_attitude_moments_nm`) within ``HOLD_MARGIN`` of each axis' authority;
-    otherwise no law can, and the plant hangs tilted whatever its gains."""
-    roll_nm, pitch_nm = static_attitude_moments_nm(plant, scenario)
-    return roll_nm <= HOLD_MARGIN * axis_authority(plant.thrusters, 3) and (
-        pitch_nm <= HOLD_MARGIN * axis_authority(plant.thrusters, 4)
-    )
+    """The plant's thrusters can hold it at depth and level with the margin of
+    :func:`plant_holds` (:func:`level_load_share` ≤ ``HOLD_MARGIN``). Otherwise no law can
+    hold it level: on Leonard depth, roll and pitch share three vertical thrusters, and depth
+    has the priority."""
+    return level_load_share(plant, scenario) <= HOLD_MARGIN
 
 
 def holdable(row: Mapping[str, str]) -> bool:
@@ -472,13 +482,8 @@ def holdable(row: Mapping[str, str]) -> bool:
 
 
 def levels(row: Mapping[str, str]) -> bool:
-    """:func:`plant_levels` from a result row's static moments and attitude authorities."""
-    for axis in ATTITUDE_AXES:
-        static = cell_float(row.get(f"static_{axis}_nm"))
-        authority = cell_float(row.get(f"authority_{axis}_nm"))
-        if math.isfinite(static) and math.isfinite(authority) and static > HOLD_MARGIN * authority:
-            return False
-    return True
+    """:func:`plant_levels` from a result row's ``level_load_share``."""
+    return cell_float(row.get("level_load_share")) <= HOLD_MARGIN
 
 
 def summarise(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
@@ -536,7 +541,8 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     and its p50/p90/max over the family, and the p90 of the family's roll and pitch RMSE in
     degrees (every scenario holds both at 0); and the count of plants whose thrusters can hold
     them level at all (:func:`levels`) with the p90 of the largest tilt over them, what the gains
-    decide (on the others the CG shift forces a tilt beyond the authority)."""
+    decide (on the others the CG shift forces a tilt beyond the authority); None and NaN for
+    rows written before the moments were recorded."""
     groups: dict[tuple[str, str], dict[str, list[float]]] = {}
     for r in rows:
         key = (r["controller"], r["scenario"])
@@ -546,7 +552,9 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
             g["nom"].append(tilt)
             continue
         g["tilt"].append(tilt)
-        if levels(r):
+        if "level_load_share" not in r:  # a runs.csv from before it was recorded
+            g["unknown"] = []
+        elif levels(r):
             g["level"].append(tilt)
         for axis in ATTITUDE_AXES:
             g[axis].append(math.degrees(cell_float(r.get(f"{axis}_rmse"))))
@@ -569,8 +577,8 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
                 "tilt_max_deg_max": max(tilt) if tilt else math.nan,
                 "roll_rmse_deg_p90": pct(g["roll"], 90),
                 "pitch_rmse_deg_p90": pct(g["pitch"], 90),
-                "levelable": sum(math.isfinite(v) for v in g["level"]),
-                "tilt_max_deg_p90_levelable": pct(g["level"], 90),
+                "levelable": None if "unknown" in g else sum(math.isfinite(v) for v in g["level"]),
+                "tilt_max_deg_p90_levelable": math.nan if "unknown" in g else pct(g["level"], 90),
             }
         )
     return out
@@ -588,7 +596,8 @@ def attitude_markdown(table: Sequence[Mapping[str, Any]]) -> str:
             f"| {a['scenario']} | {a['controller']} | {a['nominal_tilt_max_deg']:.1f}"
             f" | {a['tilt_max_deg_p50']:.1f} | {a['tilt_max_deg_p90']:.1f} | {a['tilt_max_deg_max']:.1f}"
             f" | {a['roll_rmse_deg_p90']:.1f} | {a['pitch_rmse_deg_p90']:.1f}"
-            f" | {a.get('levelable', '')}/{a['n']} | {a.get('tilt_max_deg_p90_levelable', math.nan):.1f} |"
+            f" | {'—' if a['levelable'] is None else a['levelable']}/{a['n']}"
+            f" | {'—' if math.isnan(p90_level := a['tilt_max_deg_p90_levelable']) else f'{p90_level:.1f}'} |"
         )
     return "\n".join(lines) + "\n"
 

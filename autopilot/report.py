@@ -910,7 +910,8 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
             f"<td>{a['n']}</td><td>{_deg(a['nominal_tilt_max_deg'])}</td>"
             f"<td>{_deg(a['tilt_max_deg_p50'])}</td><td>{_deg(a['tilt_max_deg_p90'])}</td>"
             f"<td>{_deg(a['tilt_max_deg_max'])}</td><td>{_deg(a['roll_rmse_deg_p90'])}</td>"
-            f"<td>{_deg(a['pitch_rmse_deg_p90'])}</td><td>{a['levelable']}/{a['n']}</td>"
+            f"<td>{_deg(a['pitch_rmse_deg_p90'])}</td>"
+            f"<td>{'—' if a['levelable'] is None else a['levelable']}/{a['n']}</td>"
             f"<td>{_deg(a['tilt_max_deg_p90_levelable'])}</td></tr>"
         )
     parts.append("</table>")

@@ -78,10 +78,11 @@ AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
     "z": ("paper-reference", "S1-C1", "S2"),
     "yaw": ("paper-reference", "S1-C2", "S2"),
     # no paper scenario exercises roll and pitch: every one holds them at 0 while the plant's
-    # CG shift leans on them all flight and S1-C1's pushes and S2's buoyancy step load the
-    # vertical thrusters they share with depth, so they are scored on depth's scenarios
-    "roll": ("paper-reference", "S1-C1", "S2"),
-    "pitch": ("paper-reference", "S1-C1", "S2"),
+    # CG shift leans on them all flight and S1-C1's pushes load the vertical thrusters they
+    # share with depth, so they are scored on depth's scenarios, but for S2: on Leonard not one
+    # of the 39 training plants that hold its depth load can be held level as well
+    "roll": ("paper-reference", "S1-C1"),
+    "pitch": ("paper-reference", "S1-C1"),
 }
 AXIS_SETS: dict[str, tuple[str, ...]] = {"z,yaw": ("z", "yaw"), "roll,pitch": ("roll", "pitch")}
 """What ``--axes`` accepts: the paper's two axes, or the attitude held level, each a pair of
@@ -352,8 +353,8 @@ def _search(
     # per scenario, the first training plants that can hold it at all (search, then check)
     train: dict[str, list[Any]] = {}
     held: dict[str, list[Any]] = {}
-    # the attitude is scored on plants that can be held level too: on the rest the p90 is the
-    # tilt their CG shift forces beyond the thrusters' authority, the same for any gains
+    # the attitude is scored on plants that can be held at depth and level: on the rest the p90
+    # is the tilt their CG shift forces beyond the thrusters' authority, the same for any gains
     level = any(a in ("roll", "pitch") for a in axes)
     for sc in scenarios:
         ok = [
@@ -745,10 +746,12 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "",
         "Roll and pitch (`--axes roll,pitch`, the records titled so) are searched the same way, with",
         "z and yaw kept at the file's gains: no paper scenario exercises them, so each is scored on",
-        "depth's scenarios by the p90 of its RMSE against the plant's *true* attitude (every scenario",
+        "depth's scenarios but S2 by the p90 of its RMSE against the plant's *true* attitude (every scenario",
         "holds it level, and every plant starts at its rest attitude, tilted when its CG is off",
         "centre), under the same budget with the moment that holds the plant's CG shift level as its",
-        "static need. A vehicle without such a record holds them with gains set by hand (on the",
+        "static need, on the training plants that can be held at depth and level at all (the static",
+        "load and the CG shift's moments together within 85 % of every thruster; on Leonard none of",
+        "S2's). A vehicle without such a record holds them with gains set by hand (on the",
         "BlueROV2 Heavy, ArduSub's default attitude stiffness scaled to the axis authority,",
         "docs/control.md).",
         "",

@@ -21,12 +21,14 @@ from autopilot.campaign import (
     drivers,
     drivers_markdown,
     format_summary,
+    level_load_share,
     levels,
     parse_campaign,
     plant_levels,
     read_rows,
     run_campaign,
     static_attitude_moments_nm,
+    static_depth_force_n,
     summarise,
     vehicle_digest,
     with_gains,
@@ -160,32 +162,49 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
     assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)
     assert level["tilt_max_deg_max"] == pytest.approx(max(family))
     able = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL and levels(r)]
-    # none of these three can be held level: plant 0's pitch moment is 4.69 N·m against 85 % of
-    # its 5.25 N·m pitch authority (weakened thrusters), plants 1 and 2 weigh 6.0 and 8.4 N·m in roll
-    assert level["levelable"] == len(able) == 0 and math.isnan(level["tilt_max_deg_p90_levelable"])
-    # with rows that can, their p90 is apart from the family's
-    fake = [{**r, "static_roll_nm": "0.5"} for r in rows if int(r["plant"]) != NOMINAL][:2]
-    fake = [{**r, "static_pitch_nm": "0.5"} for r in fake]
-    (some,) = attitude([*rows, *({**r, "plant": str(10 + k)} for k, r in enumerate(fake))])
-    assert some["levelable"] == 2 and some["n"] == 5
-    expected = np.percentile([float(r["tilt_max_deg"]) for r in fake], 90)
+    # one of these three can be held at depth and level: plant 0 (its busiest thruster at 84 %
+    # of its limit); plants 1 and 2 would need 146 % and 228 %
+    assert level["levelable"] == len(able) == 1
+    assert level["tilt_max_deg_p90_levelable"] == pytest.approx(able[0])
+    assert f"| 1/3 | {able[0]:.1f} |" in attitude_markdown([level])
+    # with more that can, their p90 is apart from the family's
+    fake = [
+        {**r, "plant": str(10 + k), "level_load_share": "0.5"}
+        for k, r in enumerate(rows)
+        if int(r["plant"]) > 0
+    ]
+    (some,) = attitude([*rows, *fake])
+    assert some["levelable"] == 3 and some["n"] == 5
+    expected = np.percentile(able + [float(r["tilt_max_deg"]) for r in fake], 90)
     assert some["tilt_max_deg_p90_levelable"] == pytest.approx(float(expected))
-    assert "| 2/5 |" in attitude_markdown([some])
+    assert "| 3/5 |" in attitude_markdown([some])
+    # a runs.csv from before the share was recorded: how many could be levelled is unknown
+    old = [{k: v for k, v in r.items() if k != "level_load_share"} for r in rows]
+    (unknown,) = attitude(old)
+    assert unknown["levelable"] is None and math.isnan(unknown["tilt_max_deg_p90_levelable"])
+    assert "| —/3 | — |" in attitude_markdown([unknown])
     assert "| S1-C2 | pid |" in attitude_markdown([level])
 
 
-def test_a_plant_levels_when_its_cg_shift_weighs_less_than_its_attitude_authority() -> None:
-    """Leonard's roll authority is 6.64 N·m (its three vertical thrusters); with the 15 % margin
-    of depth's rule a CG shift to starboard of 2.0 cm (W × 0.020 = 5.5 N·m) can be held level
-    and one of 2.2 cm (6.0 N·m) cannot."""
+def test_a_plant_levels_when_its_thrusters_can_hold_its_depth_load_and_cg_shift_together() -> None:
+    """On Leonard depth, roll and pitch share three vertical thrusters (16.6 N reverse each, roll
+    arms ±0.2 m): holding 9 N of floatability and a CG shifted to starboard takes, of the busiest
+    one, 3 N + W·Δy ÷ 0.4 m. With the 15 % margin of depth's rule 1.5 cm can be held level on
+    paper-reference (80 %) and 2 cm cannot (101 %); in S2, with 27 N more to hold, 5 mm cannot."""
     leonard = load_vehicle("leonard")
-    assert plant_levels(leonard.plant, "paper-reference")
     W = leonard.plant.weight_n
-    for shift_m, expected in ((0.020, True), (0.022, False)):
+    assert level_load_share(leonard.plant, "paper-reference") == pytest.approx(3.0 / 16.6)
+    for shift_m, scenario, expected in (
+        (0.015, "paper-reference", True),
+        (0.020, "paper-reference", False),
+        (0.005, "S2", False),
+    ):
         shifted = perturb(leonard.plant, {"cg_y_m": shift_m})
-        roll_nm, pitch_nm = static_attitude_moments_nm(shifted, "S2")
+        roll_nm, pitch_nm = static_attitude_moments_nm(shifted, scenario)
         assert roll_nm == pytest.approx(W * shift_m) and pitch_nm == pytest.approx(0.0, abs=1e-12)
-        assert plant_levels(shifted, "paper-reference") is expected
+        busiest_n = static_depth_force_n(shifted, scenario) / 3.0 + roll_nm / 0.4
+        assert level_load_share(shifted, scenario) == pytest.approx(busiest_n / 16.6)
+        assert plant_levels(shifted, scenario) is expected
 
 
 def test_the_summary_gives_percentiles_over_the_family_and_ratios_to_nominal() -> None:

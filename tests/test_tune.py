@@ -346,7 +346,8 @@ def test_roll_and_pitch_are_searched_on_their_own_space_and_budget() -> None:
     assert run_energy_cap(LEONARD, "roll", row) == pytest.approx((2.5 + BUDGET_FRACTION * A_roll) * 60.0)
     A_pitch = axis_authority(LEONARD.thrusters, 4)
     assert run_energy_cap(LEONARD, "pitch", row) == pytest.approx((4.0 + BUDGET_FRACTION * A_pitch) * 60.0)
-    assert AXIS_SCENARIOS["roll"] == AXIS_SCENARIOS["pitch"] == AXIS_SCENARIOS["z"]
+    # depth's scenarios but S2, where no training plant that holds the depth load can be levelled
+    assert AXIS_SCENARIOS["roll"] == AXIS_SCENARIOS["pitch"] == ("paper-reference", "S1-C1")
 
 
 def test_a_gain_the_file_has_off_starts_at_the_bottom_of_its_log_range() -> None:
@@ -406,7 +407,7 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
         able = [m for m in members if plant_holds(m.plant, sc) and plant_levels(m.plant, sc)]
         assert train == [able[0].index]
         assert not plant_levels(members[0].plant, sc) or members[0] is able[0]
-    assert record["scenarios"]["roll"] == ["paper-reference", "S1-C1", "S2"]
+    assert record["scenarios"]["roll"] == ["paper-reference", "S1-C1"]
     for axis in ("roll", "pitch"):
         a = record["axes"][axis]
         # the true attitude RMSE of one training plant, rad: its CG shift tilts it at rest
@@ -415,3 +416,14 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
         assert a["energy"] > 0.0
     doc = tuning_doc([json.loads(json.dumps(record))])
     assert "## leonard: npdgb, roll and pitch" in doc and "| roll | kp |" in doc
+
+
+def test_the_tuning_doc_is_the_one_its_records_generate() -> None:
+    """docs/tuning.md is generated (`--doc`); a record changed without regenerating it fails."""
+    repo = Path(__file__).resolve().parent.parent
+    records = [
+        json.loads(p.read_text(encoding="utf-8"))
+        for p in sorted((repo / "configs" / "tuning").glob("tune-*.json"))
+    ]
+    assert len(records) >= 12  # six laws on each of two vehicles
+    assert (repo / "docs" / "tuning.md").read_text(encoding="utf-8") == tuning_doc(records)
