@@ -763,9 +763,10 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         out += [
             f"## {rec['vehicle']}: {rec['controller']}" + (", roll and pitch" if _is_attitude(rec) else ""),
             "",
-            f"{rec['sampler']}; per scenario the first {_n_train(rec)} training plants that hold it,"
-            " of family "
-            f"`{rec['family']}` ({rec['family_digest']}), SITL seeds {rec['sim_seeds']}, {rec['date']}.",
+            f"{rec['sampler']}; per scenario the first {_n_train(rec)} training plants that hold it"
+            + (" at depth and level" if _is_attitude(rec) else "")
+            + f", of family `{rec['family']}` ({rec['family_digest']}), SITL seeds {rec['sim_seeds']},"
+            f" {rec['date']}.",
             "",
             "| axis | gain | value | searched over | edge |",
             "|---|---|---|---|---|",
