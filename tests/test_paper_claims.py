@@ -93,7 +93,10 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
 @pytest.mark.parametrize(
     ("law", "scenario", "axis", "ratio"),
     [
-        ("rac", "S1-C1", "z", 0.98),  # measured 0.955 of the best baseline (SMC)
+        # measured 0.994 of the best baseline (SMC) since every law's roll and pitch were tuned
+        # (2026-12-21; 0.955 with the hand-set attitude gains)
+        ("rac", "S1-C1", "z", 0.998),
+        ("raci", "S1-C2", "yaw", 0.99),  # 0.979 of ArduSub's cascade (a loss, 1.009, before)
     ],
 )
 def test_where_the_adaptive_law_beats_every_tuned_baseline(
@@ -106,18 +109,18 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 @pytest.mark.parametrize(
     ("scenario", "axis", "ratio"),
     [
-        ("paper-reference", "z", 1.52),  # measured 1.46: NPDGB 2.6 mm against RACI 3.7 mm
-        ("S1-C1", "z", 1.47),  # 1.41: SMC 0.0266 m against 0.0374 m
-        ("S2", "z", 1.56),  # 1.50: ArduSub's cascade 4.1 mm against 6.2 mm
-        ("paper-reference", "yaw", 1.03),  # 1.001: SMC
-        ("S1-C2", "yaw", 1.04),  # 1.009: ArduSub's cascade
-        ("S2", "yaw", 1.03),  # 1.003: NPDGB
+        ("paper-reference", "z", 1.50),  # measured 1.445: NPDGB 2.6 mm against RACI 3.7 mm
+        ("S1-C1", "z", 1.52),  # 1.467: SMC 0.0258 m against 0.0379 m
+        ("S2", "z", 1.55),  # 1.498: ArduSub's cascade 4.1 mm against 6.2 mm
+        ("paper-reference", "yaw", 1.02),  # 1.000: SMC
+        ("S2", "yaw", 1.02),  # 1.003: NPDGB
     ],
 )
 def test_the_comparisons_raci_loses_on_the_nominal_vehicle(scenario: str, axis: str, ratio: float) -> None:
     """Reported, not hidden: with every law searched by the same `autopilot tune` (48 trials and
-    its widening rounds, then 48 more started from that winner) and RACI's Λ_z kept off its
-    bound, RACI loses every nominal comparison to the best baseline, by the measured ratios in
-    the comments (docs/results.md). Pinned so that a change that widens a loss fails."""
+    its widening rounds, then 48 more started from that winner; roll and pitch 32 more) and
+    RACI's Λ_z kept off its bound, RACI loses every nominal comparison to the best baseline but
+    S1-C2 yaw, by the measured ratios in the comments (docs/results.md). Pinned so that a change
+    that widens a loss fails."""
     best = min(rmse(b, scenario, axis) for b in BASELINES)
     assert rmse("raci", scenario, axis) <= ratio * best
