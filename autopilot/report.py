@@ -919,9 +919,10 @@ def _attitude_html(rows: Sequence[Mapping[str, str]]) -> str:
         "<p>largest tilt: each flight's largest true angle between the vehicle's z axis and the "
         "vertical, arccos(cos φ cos θ), once 10 s of the mission have passed (every plant starts at "
         "its rest attitude, tilted when its CG is off centre); roll and pitch RMSE: over the whole "
-        "mission, against level; can be held level: plants whose CG shift's roll and pitch moments "
-        "are within 85 % of the thrusters' authority on each axis (on the others it forces a tilt "
-        "that no gain can take back), and the p90 of the largest tilt over them.</p>"
+        "mission, against level; can be held level: plants whose thrusters can hold them at depth "
+        "and level together, their static load and the CG shift's moments within 85 % of every "
+        "thruster (on the others the shift forces a tilt that no gain can take back), and the p90 "
+        "of the largest tilt over them.</p>"
     )
     return "\n".join(parts)
 
