@@ -34,10 +34,10 @@ def rmse(controller: str, scenario: str, axis: str) -> float:
     return v
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.7), ("raci", 0.75)])  # measured 0.60, 0.65 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.7), ("raci", 0.7)])  # measured 0.65, 0.65 s
 def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
     """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s: within
-    2 cm again 0.40/0.05/0.60 s after each push's end (``rac``), 0.65/0.20/0.65 s (``raci``)."""
+    2 cm again 0.40/0.05/0.65 s after each push's end (``rac``), 0.65/0.20/0.65 s (``raci``)."""
     r = flight(law, "S1-C1")
     assert r.trace is not None
     times = recovery_times_s(r.trace, get_scenario("S1-C1").disturbance_times_s, 0.02)
