@@ -244,6 +244,7 @@ def _robustness_commands(sub: Any) -> None:
         "--axes",
         default="z,yaw",
         choices=("z,yaw", "roll,pitch"),
+        metavar="z,yaw|roll,pitch",
         help="the axes searched (default z,yaw, the paper's; roll,pitch: the attitude held level, "
         "scored on the true roll and pitch RMSE; the other axes keep the vehicle file's gains)",
     )

@@ -378,7 +378,7 @@ def test_the_attitude_record_is_its_own_file_and_the_cli_offers_both_axis_sets(t
     out = subprocess.run(
         [sys.executable, "-m", "autopilot.cli", "tune", "--help"], capture_output=True, text=True, check=True
     ).stdout
-    assert "{" + ",".join(AXIS_SETS) + "}" in out.replace("\n", "").replace(" ", "")
+    assert "--axes " + "|".join(AXIS_SETS) in out
     bad = subprocess.run(
         [sys.executable, "-m", "autopilot.cli", "tune", "--controller", "pid", "--axes", "x,y"],
         capture_output=True,
