@@ -422,15 +422,11 @@ def axis_authority(thrusters: ThrusterConfig, axis: int) -> float:
     """
     if not 0 <= axis < 6:
         raise ValueError(f"axis must be in 0..5 (x y z roll pitch yaw), got {axis!r}")
-    T = thrusters.effectiveness_matrix()
-    c = (T.T @ np.linalg.inv(T @ T.T))[:, axis]
+    pinv, limits = _pinv_and_limits(thrusters)
     best = math.inf
-    for ci, t in zip(c.tolist(), thrusters.layout, strict=True):
+    for ci, (f_min, f_max) in zip(pinv[:, axis].tolist(), limits, strict=True):
         if abs(ci) < 1e-12:
             continue
-        # a plant's weakened thruster (efficiency < 1) reaches its limit sooner
-        f_max = float(thrusters.curve.max_forward_n) * t.efficiency
-        f_min = -float(thrusters.curve.max_reverse_n) * t.efficiency
         # +τ: ci·s within [f_min, f_max]; −τ: −ci·s within it
         up = f_max / ci if ci > 0 else f_min / ci
         down = -f_min / ci if ci > 0 else -f_max / ci
@@ -443,12 +439,23 @@ def load_share(thrusters: ThrusterConfig, tau: np.ndarray | Sequence[float]) -> 
     largest f_i ÷ its limit (forward or reverse, with each thruster's efficiency) for
     f = T⁺τ. Above 1 the allocator cannot deliver it; a campaign asks whether a plant can hold
     its static load, depth and level together, with a margin."""
-    T = thrusters.effectiveness_matrix()
-    f = (T.T @ np.linalg.inv(T @ T.T)) @ np.asarray(tau, dtype=float)
+    pinv, limits = _pinv_and_limits(thrusters)
+    f = pinv @ np.asarray(tau, dtype=float)
     share = 0.0
-    for fi, t in zip(f.tolist(), thrusters.layout, strict=True):
-        limit = (
-            float(thrusters.curve.max_forward_n if fi > 0 else thrusters.curve.max_reverse_n) * t.efficiency
-        )
-        share = max(share, abs(fi) / limit)
+    for fi, (f_min, f_max) in zip(f.tolist(), limits, strict=True):
+        share = max(share, fi / f_max if fi > 0 else fi / f_min)
     return share
+
+
+def _pinv_and_limits(thrusters: ThrusterConfig) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """T⁺ = Tᵀ(T Tᵀ)⁻¹ of the layout and each thruster's (f_min, f_max) in N: a plant's weakened
+    thruster (efficiency < 1) reaches its limit sooner."""
+    T = thrusters.effectiveness_matrix()
+    limits = [
+        (
+            -float(thrusters.curve.max_reverse_n) * t.efficiency,
+            float(thrusters.curve.max_forward_n) * t.efficiency,
+        )
+        for t in thrusters.layout
+    ]
+    return T.T @ np.linalg.inv(T @ T.T), limits

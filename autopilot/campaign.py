@@ -114,10 +114,10 @@ def run_task(task: Task) -> dict[str, Any]:
         for name in ATTITUDE_INDICES:
             v = r.true_axes.get(axis, {}).get(name)
             row[f"{axis}_{name}"] = "" if v is None else repr(float(v))
-    moments_nm = static_attitude_moments_nm(plant, task.scenario)
-    for j, axis in enumerate(ATTITUDE_AXES):
-        row[f"static_{axis}_nm"] = repr(moments_nm[j])
-    row["level_load_share"] = repr(level_load_share(plant, task.scenario))
+    g = static_wrench(plant, task.scenario)  # once: the moments and the share are both its
+    for axis, moment_nm in zip(ATTITUDE_AXES, _attitude_moments_nm(g), strict=True):
+        row[f"static_{axis}_nm"] = repr(moment_nm)
+    row["level_load_share"] = repr(load_share(plant.thrusters, g))
     row["tilt_max_deg"] = "" if r.max_tilt_rad is None else repr(math.degrees(r.max_tilt_rad))
     for name, v in task.plant_values.items():
         row[f"p_{name}"] = repr(float(v))
@@ -150,7 +150,10 @@ def static_attitude_moments_nm(plant: PlantConfig, scenario: str) -> tuple[float
     :func:`static_wrench`'s, −(y_g W − y_b B) and x_g W − x_b B. A CG off the vertical through
     the centre of buoyancy needs it for the whole flight; a law that lets the vehicle hang at its
     rest attitude spends less."""
-    g = static_wrench(plant, scenario)
+    return _attitude_moments_nm(static_wrench(plant, scenario))
+
+
+def _attitude_moments_nm(g: np.ndarray) -> tuple[float, float]:
     return abs(float(g[3])), abs(float(g[4]))
 
 
@@ -544,6 +547,7 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     decide (on the others the CG shift forces a tilt beyond the authority); None and NaN for
     rows written before the moments were recorded."""
     groups: dict[tuple[str, str], dict[str, list[float]]] = {}
+    unknown: set[tuple[str, str]] = set()  # groups with rows from before the share was recorded
     for r in rows:
         key = (r["controller"], r["scenario"])
         g = groups.setdefault(key, {"nom": [], "tilt": [], "roll": [], "pitch": [], "level": []})
@@ -552,8 +556,8 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
             g["nom"].append(tilt)
             continue
         g["tilt"].append(tilt)
-        if "level_load_share" not in r:  # a runs.csv from before it was recorded
-            g["unknown"] = []
+        if "level_load_share" not in r:
+            unknown.add(key)
         elif levels(r):
             g["level"].append(tilt)
         for axis in ATTITUDE_AXES:
@@ -566,6 +570,7 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
     out = []
     for (controller, scenario), g in sorted(groups.items()):
         tilt = [v for v in g["tilt"] if math.isfinite(v)]
+        known = (controller, scenario) not in unknown
         out.append(
             {
                 "controller": controller,
@@ -577,8 +582,8 @@ def attitude(rows: Iterable[Mapping[str, str]]) -> list[dict[str, Any]]:
                 "tilt_max_deg_max": max(tilt) if tilt else math.nan,
                 "roll_rmse_deg_p90": pct(g["roll"], 90),
                 "pitch_rmse_deg_p90": pct(g["pitch"], 90),
-                "levelable": None if "unknown" in g else sum(math.isfinite(v) for v in g["level"]),
-                "tilt_max_deg_p90_levelable": math.nan if "unknown" in g else pct(g["level"], 90),
+                "levelable": sum(math.isfinite(v) for v in g["level"]) if known else None,
+                "tilt_max_deg_p90_levelable": pct(g["level"], 90) if known else math.nan,
             }
         )
     return out

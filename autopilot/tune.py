@@ -62,6 +62,7 @@ import numpy as np
 
 from autopilot.allocation import axis_authority
 from autopilot.campaign import (
+    ATTITUDE_AXES,
     NOMINAL,
     Task,
     cell_float,
@@ -188,7 +189,7 @@ def space_for(controller: str, config: VehicleConfig, axis: str) -> dict[str, Bo
     A = axis_authority(config.thrusters, AXES.index(axis))
     out = {}
     space = SPACES[controller]
-    if axis in ("roll", "pitch"):
+    if axis in ATTITUDE_AXES:
         space = ATTITUDE_SPACES.get(controller, space)
     for name, (lo, hi, log, unit) in space.items():
         k = A if unit == "A" else 1.0
@@ -355,7 +356,7 @@ def _search(
     held: dict[str, list[Any]] = {}
     # the attitude is scored on plants that can be held at depth and level: on the rest the p90
     # is the tilt their CG shift forces beyond the thrusters' authority, the same for any gains
-    level = any(a in ("roll", "pitch") for a in axes)
+    level = any(a in ATTITUDE_AXES for a in axes)
     for sc in scenarios:
         ok = [
             m for m in pool_members if plant_holds(m.plant, sc) and (not level or plant_levels(m.plant, sc))
