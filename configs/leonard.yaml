@@ -81,14 +81,14 @@ autopilot:
   rac:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
-    z:     {Lambda0: 2.24, Gamma: 9129, sigma0: 14.18, mu: 0.004525, gamma: 0.15, lambda_min: 16.85, beta: 1.744, Lambda_max: 113, delta: 0.015, epsilon: 0}
+    z:     {Lambda0: 5.526, Gamma: 11282, sigma0: 15.32, mu: 0.003255, gamma: 0.15, lambda_min: 26.06, beta: 1.768, Lambda_max: 117.3, delta: 0.015, epsilon: 0}
     roll:  {Lambda0: 0.966, Gamma: 7.959, sigma0: 11.27, mu: 0.007532, gamma: 0.15, lambda_min: 0.239, beta: 5.226, Lambda_max: 41.07, delta: 0.015, epsilon: 0}
     pitch: {Lambda0: 1.411, Gamma: 7.759, sigma0: 12.28, mu: 0.01439, gamma: 0.15, lambda_min: 2.185, beta: 2.889, Lambda_max: 16.43, delta: 0.015, epsilon: 0}
     yaw:   {Lambda0: 54.36, Gamma: 51.89, sigma0: 1.109, mu: 0.003244, gamma: 0.15, lambda_min: 18.82, beta: 3.023, Lambda_max: 58.36, delta: 0.015, epsilon: 0}
   raci:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
-    z:     {Lambda0: 7.534, Gamma: 390, sigma0: 7.469, mu: 0.00491, gamma: 0.15, lambda_min: 3.74, beta: 1.399, Lambda_max: 381.8, delta: 0.015, epsilon: 0, Gamma_b: 560.3, bias_max: 49.8, leak: 0.008628}
+    z:     {Lambda0: 35.99, Gamma: 271.1, sigma0: 15.28, mu: 0.001745, gamma: 0.15, lambda_min: 1.553, beta: 1.278, Lambda_max: 165.3, delta: 0.015, epsilon: 0, Gamma_b: 1172, bias_max: 49.8, leak: 0.01487}
     roll:  {Lambda0: 1.362, Gamma: 33.98, sigma0: 3.062, mu: 0.008343, gamma: 0.15, lambda_min: 4.095, beta: 3.319, Lambda_max: 32.81, delta: 0.015, epsilon: 0, Gamma_b: 4.36, bias_max: 6.64, leak: 0.03286}
     pitch: {Lambda0: 0.5082, Gamma: 103.6, sigma0: 11.59, mu: 0.006752, gamma: 0.15, lambda_min: 4.51, beta: 1.65, Lambda_max: 8.612, delta: 0.015, epsilon: 0, Gamma_b: 38.13, bias_max: 7.47, leak: 0.3909}
     yaw:   {Lambda0: 11.77, Gamma: 188.9, sigma0: 1.658, mu: 0.004589, gamma: 0.15, lambda_min: 5.092, beta: 2.476, Lambda_max: 48.46, delta: 0.015, epsilon: 0, Gamma_b: 46.34, bias_max: 9.628, leak: 0.09398}
@@ -98,14 +98,14 @@ autopilot:
     z:     {kp: 1340, ki: 685, kd: 1289, i_max: 124}
     roll:  {kp: 61.96, ki: 86.25, kd: 18.48, i_max: 8.068}
     pitch: {kp: 115.6, ki: 296.4, kd: 29.77, i_max: 1.072}
-    yaw:   {kp: 180.2, ki: 1.507, kd: 50, i_max: 1.182}
+    yaw:   {kp: 188.9, ki: 1.692, kd: 55.95, i_max: 1.992}
   npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     z:     {kp: 3368, kd: 807.2, sat_p: 69.02, sat_d: 121.9}
     roll:  {kp: 72.31, kd: 553.7, sat_p: 14.06, sat_d: 0.806}
     pitch: {kp: 176, kd: 57.23, sat_p: 17.53, sat_d: 12.81}
-    yaw:   {kp: 91.97, kd: 45.82, sat_p: 21.9, sat_d: 7.829}
+    yaw:   {kp: 158.5, kd: 42.48, sat_p: 20.9, sat_d: 12.24}
   smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}

@@ -34,10 +34,12 @@ def rmse(controller: str, scenario: str, axis: str) -> float:
     return v
 
 
-@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.7), ("raci", 0.7)])  # measured 0.65, 0.65 s
+@pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.65), ("raci", 1.4)])  # measured 0.60, 1.35 s
 def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
     """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s: within
-    2 cm again 0.40/0.05/0.65 s after each push's end (``rac``), 0.65/0.20/0.65 s (``raci``)."""
+    2 cm again 0.40/0.05/0.60 s after each push's end (``rac``), 1.35/0.10/1.00 s (``raci``, whose
+    depth gains, searched again with the tuned attitude gains on 2026-12-21, trade the nominal
+    recovery for the family's p90: 0.65/0.20/0.65 s before)."""
     r = flight(law, "S1-C1")
     assert r.trace is not None
     times = recovery_times_s(r.trace, get_scenario("S1-C1").disturbance_times_s, 0.02)
@@ -64,27 +66,26 @@ def test_s2_yaw_converges_from_minus_40_degrees(law: str, limit_s: float) -> Non
 
 def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> None:
     """The finding this project fixes: in S2 the paper's law sits at Λ* (within 1 %: measured
-    99 % of the flight) and never closes the depth error; RACI's bias takes the floatability, its
-    depth error enters ±2 cm within 2.5 s and stays, and Λ_z is never at Λ* (the bar is < 20 %
-    of the time; the tuner refuses gains that keep it there, autopilot/tune.py): its mean is
-    25 % of Λ* (docs/results.md)."""
+    98 % of the flight) and never closes the depth error; RACI's bias takes the floatability, its
+    depth error enters ±2 cm within 1.6 s and stays, and Λ_z is never at Λ* (the bar is < 20 %
+    of the time; the tuner refuses gains that keep it there, autopilot/tune.py: measured 0 %)."""
     rac, raci = flight("rac", "S2"), flight("raci", "S2")
     assert rac.trace is not None and raci.trace is not None
     lam_rac = LEONARD.autopilot.rac["z"].Lambda_max
     lam_raci = LEONARD.autopilot.raci["z"].Lambda_max
     assert rac.trace.fraction_at(0, lam_rac) >= 0.96
     assert raci.trace.fraction_at(0, lam_raci) <= 0.05
-    assert convergence_time_s(raci.trace, 0, 0.02) <= 2.8
-    assert rmse("raci", "S2", "z") <= 0.0068  # measured 0.0062 m; RAC 0.0146 m
+    assert convergence_time_s(raci.trace, 0, 0.02) <= 1.7  # measured 1.6 s
+    assert rmse("raci", "S2", "z") <= 0.0042  # measured 0.0039 m; RAC 0.0132 m
 
 
 def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
     """Paper: RAC cuts S2 depth RMSE to 0.35 of NPDGB's with 0.74 of its depth energy. Here
-    RACI's ratio is 0.66 (RAC's 1.58: the paper's law loses to NPDGB here); the energy is not
-    cut (0.97): holding 36 N of floatability for 60 s is most of it whatever the law
+    RACI's ratio is 0.41 (RAC's 1.42: the paper's law loses to NPDGB here); the energy is not
+    cut (0.99): holding 36 N of floatability for 60 s is most of it whatever the law
     (docs/results.md)."""
-    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.70
-    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.65
+    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.44
+    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.50
     e = {c: flight(c, "S2").axes["z"]["energy"] for c in ("raci", "npdgb")}
     assert e["raci"] is not None and e["npdgb"] is not None
     assert e["raci"] / e["npdgb"] <= 1.0
@@ -93,10 +94,11 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
 @pytest.mark.parametrize(
     ("law", "scenario", "axis", "ratio"),
     [
-        # measured 0.994 of the best baseline (SMC) since every law's roll and pitch were tuned
-        # (2026-12-21; 0.955 with the hand-set attitude gains)
-        ("rac", "S1-C1", "z", 0.998),
-        ("raci", "S1-C2", "yaw", 0.99),  # 0.979 of ArduSub's cascade (a loss, 1.009, before)
+        # measured 0.986 of the best baseline (SMC) since every law's roll and pitch were tuned
+        # and z and yaw searched again with them (2026-12-21; 0.955 with the hand-set attitude)
+        ("rac", "S1-C1", "z", 0.992),
+        ("raci", "S1-C2", "yaw", 0.99),  # 0.981 of ArduSub's cascade (a loss, 1.009, before)
+        ("raci", "S2", "z", 0.96),  # 0.935 of ArduSub's cascade (a loss, 1.498, before)
     ],
 )
 def test_where_the_adaptive_law_beats_every_tuned_baseline(
@@ -109,18 +111,20 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 @pytest.mark.parametrize(
     ("scenario", "axis", "ratio"),
     [
-        ("paper-reference", "z", 1.50),  # measured 1.445: NPDGB 2.6 mm against RACI 3.7 mm
-        ("S1-C1", "z", 1.52),  # 1.467: SMC 0.0258 m against 0.0379 m
-        ("S2", "z", 1.55),  # 1.498: ArduSub's cascade 4.1 mm against 6.2 mm
-        ("paper-reference", "yaw", 1.02),  # 1.000: SMC
-        ("S2", "yaw", 1.02),  # 1.003: NPDGB
+        ("paper-reference", "z", 1.18),  # measured 1.144: NPDGB 2.5 mm against RACI 2.9 mm
+        ("S1-C1", "z", 1.25),  # 1.218: SMC 0.0258 m against 0.0315 m
+        ("S1-C2", "z", 1.18),  # 1.148: NPDGB 2.5 mm against 2.9 mm
+        ("paper-reference", "yaw", 1.02),  # 1.003: NPDGB
+        ("S1-C1", "yaw", 1.02),  # 1.003: NPDGB
+        ("S2", "yaw", 1.02),  # 1.001: SMC
     ],
 )
 def test_the_comparisons_raci_loses_on_the_nominal_vehicle(scenario: str, axis: str, ratio: float) -> None:
     """Reported, not hidden: with every law searched by the same `autopilot tune` (48 trials and
-    its widening rounds, then 48 more started from that winner; roll and pitch 32 more) and
-    RACI's Λ_z kept off its bound, RACI loses every nominal comparison to the best baseline but
-    S1-C2 yaw, by the measured ratios in the comments (docs/results.md). Pinned so that a change
+    its widening rounds, then 48 more started from that winner; roll and pitch 32 more, then z
+    and yaw 48 more with them) and RACI's Λ_z kept off its bound, RACI loses every nominal
+    comparison to the best baseline but S1-C2 yaw and S2 depth, by the measured ratios in the
+    comments (docs/results.md). Pinned so that a change
     that widens a loss fails."""
     best = min(rmse(b, scenario, axis) for b in BASELINES)
     assert rmse("raci", scenario, axis) <= ratio * best
