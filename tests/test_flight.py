@@ -94,8 +94,8 @@ def test_every_scenario_completes(name: str) -> None:
 
 def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle() -> None:
     # the estimate is unbiased: against the plant's true depth the RMSE is within a few % of the
-    # vehicle's own (0.00373 against 0.00372 m measured); tripled sensor noise is not only seen,
-    # it moves the vehicle (true RMSE 0.0079 m, 2.11 ×: docs/robustness.md)
+    # vehicle's own (0.00288 against 0.00291 m measured); tripled sensor noise is not only seen,
+    # it moves the vehicle (true RMSE 0.0077 m, 2.69 ×: docs/robustness.md)
     from sitl.family import perturb
 
     clean = fly_scenario(LEONARD, "paper-reference", controller="raci", seed=1)
@@ -110,5 +110,5 @@ def test_the_true_error_is_what_the_vehicle_measures_and_noise_moves_the_vehicle
         plant=perturb(LEONARD.plant, {"sensor_noise_scale": 3.0}),
     )
     noisy_true = noisy.true_axes["z"]["rmse"]
-    assert noisy_true is not None and 1.95 < noisy_true / z_true < 2.3
+    assert noisy_true is not None and 2.5 < noisy_true / z_true < 2.85
     assert clean.true_axes["yaw"]["n"] == clean.axes["yaw"]["n"]

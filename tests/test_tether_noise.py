@@ -212,14 +212,14 @@ def test_link_cut_goes_neutral_reports_and_recovers(clean: Flight) -> None:
 
 def test_latency_and_jitter_hold_depth_without_failsafe(clean: Flight) -> None:
     """10 ± 5 ms each way from the start of the hold, i.e. one 50 ms sample period each way once
-    quantised: no failsafe, no loss warning (nothing is lost), depth held, but with 5.4× the
+    quantised: no failsafe, no loss warning (nothing is lost), depth held, but with 6.0× the
     clean s.d.: the tuned vertical loop has less than a sample period of delay margin."""
     f = fly_depth_hold(events=(LinkDelay(0.0, math.inf, latency_s=0.01, jitter_s=0.005),))
     ratio = f.depth_sd_m() / clean.depth_sd_m()
     print(f"depth s.d. {f.depth_sd_m() * 1e3:.2f} mm ({ratio:.2f}× clean)")
     assert not f.failsafes and f.armed_at_end and all(f.applying[40:])
     assert f.first_text("Link: ") is None
-    assert ratio <= 6.0  # measured 5.41×
+    assert ratio <= 6.4  # measured 6.04× (5.41× before RACI's third depth search, 2026-12-21)
 
 
 # --------------------------------------------------------------------------- dropped samples
