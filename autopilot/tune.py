@@ -79,11 +79,11 @@ AXIS_SCENARIOS: dict[str, tuple[str, ...]] = {
     "z": ("paper-reference", "S1-C1", "S2"),
     "yaw": ("paper-reference", "S1-C2", "S2"),
     # no paper scenario exercises roll and pitch: every one holds them at 0 while the plant's
-    # CG shift leans on them all flight and S1-C1's pushes load the vertical thrusters they
-    # share with depth, so they are scored on depth's scenarios, but for S2: on Leonard not one
-    # of the 39 training plants that hold its depth load can be held level as well
-    "roll": ("paper-reference", "S1-C1"),
-    "pitch": ("paper-reference", "S1-C1"),
+    # CG shift leans on them all flight and S1-C1's pushes and S2's buoyancy step load the
+    # vertical thrusters they share with depth, so they are scored on depth's scenarios (those
+    # with a training plant that can be held at depth and level: on Leonard not S2, _search)
+    "roll": ("paper-reference", "S1-C1", "S2"),
+    "pitch": ("paper-reference", "S1-C1", "S2"),
 }
 AXIS_SETS: dict[str, tuple[str, ...]] = {"z,yaw": ("z", "yaw"), "roll,pitch": ("roll", "pitch")}
 """What ``--axes`` accepts: the paper's two axes, or the attitude held level, each a pair of
@@ -349,7 +349,6 @@ def _search(
     except ImportError:
         raise RuntimeError("autopilot tune needs Optuna: pip install 'rac-autopilot[campaign]'") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    scenarios = sorted({s for a in axes for s in AXIS_SCENARIOS[a]})
     pool_members = sample_family(family, config.plant, max(TRAIN_FAMILY_N, 4 * (plants + check)), TRAIN_SEED)
     # per scenario, the first training plants that can hold it at all (search, then check)
     train: dict[str, list[Any]] = {}
@@ -357,11 +356,23 @@ def _search(
     # the attitude is scored on plants that can be held at depth and level: on the rest the p90
     # is the tilt their CG shift forces beyond the thrusters' authority, the same for any gains
     level = any(a in ATTITUDE_AXES for a in axes)
-    for sc in scenarios:
+    for sc in sorted({s for a in axes for s in AXIS_SCENARIOS[a]}):
         ok = [
             m for m in pool_members if plant_holds(m.plant, sc) and (not level or plant_levels(m.plant, sc))
         ]
-        train[sc], held[sc] = ok[:plants], ok[plants : plants + check]
+        if ok[:plants]:
+            train[sc], held[sc] = ok[:plants], ok[plants : plants + check]
+    # an axis is scored on its scenarios that have a training plant to fly (on Leonard no plant
+    # that holds S2's depth load can be held level as well, so roll and pitch leave S2 out)
+    axis_scenarios = {a: tuple(sc for sc in AXIS_SCENARIOS[a] if sc in train) for a in axes}
+    for a, scs in axis_scenarios.items():
+        if not scs:
+            raise TuneError(
+                f"no plant of the {len(pool_members)} training plants of family {family.name!r} can be"
+                f" held {'at depth and level' if level else 'at depth'} in any of {AXIS_SCENARIOS[a]}"
+                f" (axis {a}): nothing to score it on"
+            )
+    scenarios = sorted(train)
 
     def tasks_for(cfg: VehicleConfig, which: Mapping[str, Sequence[Any]] | None, nominal: bool) -> list[Task]:
         out = []
@@ -412,7 +423,7 @@ def _search(
     base_rows = list(run_tasks(tasks_for(config, None, True), scheduler=scheduler, pool=pool))
     for a, st in studies.items():
         st.nominal_rmse = {
-            r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in AXIS_SCENARIOS[a]
+            r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in axis_scenarios[a]
         }
 
     def objective_rows(
@@ -420,7 +431,7 @@ def _search(
     ) -> tuple[float, float, float, dict[str, float]]:
         """Score (Σ of the scenarios' p90 RMSEs), mean energy, budget excess (> 0: infeasible), p90s."""
         score, energy, caps, p90s = 0.0, [], [], {}
-        for sc in AXIS_SCENARIOS[st.axis]:
+        for sc in axis_scenarios[st.axis]:
             mine = [r for r in rows if r["scenario"] == sc]
             p90 = float(np.percentile([float(r[f"{st.axis}_rmse"]) for r in mine], 90))
             p90s[sc] = p90
@@ -453,7 +464,7 @@ def _search(
                 t.set_user_attr("energy_excess", excess)
                 share_max = LAMBDA_AT_MAX_SHARE.get((controller, a))
                 if share_max is not None:
-                    share = _lambda_at_max(rows, a)
+                    share = _lambda_at_max(rows, a, axis_scenarios[a])
                     t.set_constraint("lambda_at_max", share - share_max)
                     t.set_user_attr("lambda_at_max", share)
                     t.set_user_attr("lambda_excess", share - share_max)
@@ -536,10 +547,10 @@ def _search(
             out = {}
             for a, st in studies.items():
                 score, energy, _, p90s = objective_rows(rows, st)
-                n_check = min(len(held[sc]) for sc in AXIS_SCENARIOS[a])
+                n_check = min(len(held[sc]) for sc in axis_scenarios[a])
                 out[a] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
                 if (controller, a) in LAMBDA_AT_MAX_SHARE:
-                    out[a]["lambda_at_max"] = _lambda_at_max(rows, a)
+                    out[a]["lambda_at_max"] = _lambda_at_max(rows, a, axis_scenarios[a])
             return out
 
         winner_check = checked(result_gains)
@@ -568,7 +579,7 @@ def _search(
         "train_plants": {sc: [m.index for m in ms] for sc, ms in train.items()},
         "check_plants": {sc: [m.index for m in ms] for sc, ms in held.items()},
         "sim_seeds": list(seeds),
-        "scenarios": {a: list(AXIS_SCENARIOS[a]) for a in axes},
+        "scenarios": {a: list(axis_scenarios[a]) for a in axes},
         "budget_fraction": BUDGET_FRACTION,
         "sampler": f"optuna TPE (seed {sampler_seed}), "
         + ", ".join(f"{n} trials for {a}" for a, n in n_trials.items())
@@ -623,10 +634,12 @@ def _keep_or_replace(
         rec["lambda_at_max"] = start.user_attrs["lambda_at_max"]
 
 
-def _lambda_at_max(rows: Sequence[Mapping[str, Any]], axis: str) -> float:
-    """The mean share of the axis' flights (its scenarios) that its Λ sat at Λ* (the campaign's
-    column)."""
-    mine = [r for r in rows if r["scenario"] in AXIS_SCENARIOS[axis]]
+def _lambda_at_max(
+    rows: Sequence[Mapping[str, Any]], axis: str, scenarios: Sequence[str] | None = None
+) -> float:
+    """The mean share of the axis' flights (its ``scenarios``, by default all it has) that its Λ
+    sat at Λ* (the campaign's column)."""
+    mine = [r for r in rows if r["scenario"] in (AXIS_SCENARIOS[axis] if scenarios is None else scenarios)]
     shares = [v for r in mine if math.isfinite(v := cell_float(r.get(f"{axis}_lambda_at_max")))]
     return float(np.mean(shares)) if shares else 0.0
 
@@ -747,12 +760,13 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "",
         "Roll and pitch (`--axes roll,pitch`, the records titled so) are searched the same way, with",
         "z and yaw kept at the file's gains: no paper scenario exercises them, so each is scored on",
-        "depth's scenarios but S2 by the p90 of its RMSE against the plant's *true* attitude (every scenario",
+        "depth's scenarios by the p90 of its RMSE against the plant's *true* attitude (every scenario",
         "holds it level, and every plant starts at its rest attitude, tilted when its CG is off",
         "centre), under the same budget with the moment that holds the plant's CG shift level as its",
         "static need, on the training plants that can be held at depth and level at all (the static",
-        "load and the CG shift's moments together within 85 % of every thruster; on Leonard none of",
-        "S2's). A vehicle without such a record holds them with gains set by hand (on the",
+        "load and the CG shift's moments together within 85 % of every thruster; a scenario without",
+        "one is left out: on Leonard S2). A vehicle without such a record holds them with gains set",
+        "by hand (on the",
         "BlueROV2 Heavy, ArduSub's default attitude stiffness scaled to the axis authority,",
         "docs/control.md).",
         "",
@@ -879,6 +893,9 @@ def cli(args: Any) -> int:
     print(gains_block(record, config), end="")
     for axis, a in record["axes"].items():
         edges = [n for n, e in a["edges"].items() if e]
+        left_out = [sc for sc in AXIS_SCENARIOS[axis] if sc not in record["scenarios"][axis]]
+        if left_out:
+            print(f"{axis}: not scored on {', '.join(left_out)} (no training plant to fly)", file=sys.stderr)
         print(
             f"{axis}: score {a['score']:.3f}, energy {a['energy']:.0f}"
             f" ({1 + a['energy_excess']:.0%} of the budget)"

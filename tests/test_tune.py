@@ -346,8 +346,9 @@ def test_roll_and_pitch_are_searched_on_their_own_space_and_budget() -> None:
     assert run_energy_cap(LEONARD, "roll", row) == pytest.approx((2.5 + BUDGET_FRACTION * A_roll) * 60.0)
     A_pitch = axis_authority(LEONARD.thrusters, 4)
     assert run_energy_cap(LEONARD, "pitch", row) == pytest.approx((4.0 + BUDGET_FRACTION * A_pitch) * 60.0)
-    # depth's scenarios but S2, where no training plant that holds the depth load can be levelled
-    assert AXIS_SCENARIOS["roll"] == AXIS_SCENARIOS["pitch"] == ("paper-reference", "S1-C1")
+    # depth's scenarios; a search leaves out those without a training plant that can be held at
+    # depth and level (on Leonard S2: the search below records only paper-reference and S1-C1)
+    assert AXIS_SCENARIOS["roll"] == AXIS_SCENARIOS["pitch"] == AXIS_SCENARIOS["z"]
 
 
 def test_a_gain_the_file_has_off_starts_at_the_bottom_of_its_log_range() -> None:
