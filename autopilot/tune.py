@@ -4,7 +4,8 @@
 
 What is optimised, for each controlled axis of the paper (depth z and yaw; with ``--axes
 roll,pitch`` the attitude held level instead, scored on depth's scenarios by the RMSE against the
-plant's true roll and pitch, the other axes keeping the file's gains):
+plant's true roll and pitch, the other axes keeping the file's gains, which a trial may not
+cost more than ``OTHER_AXES_TOLERANCE`` of their training p90):
 
 - the objective is the **p90 of RMSE over a training family**: for each scenario, the first
   ``--plants`` members of the family (seed 1) whose thrusters can hold that scenario's static
@@ -97,6 +98,15 @@ adapt, a trial above it is infeasible (the issue's bar: Λ_z at Λ* < 20 % of S2
 ``rac``: the paper's law is flown as it is, and that it pins is the finding. Not for yaw: on
 the BlueROV2 Heavy no RACI yaw trial of 48 met both the energy budget and this share (the 4
 with Λ_ψ off its bound used 2.8–6.7 × the budget; docs/robustness.md)."""
+OTHER_AXES = ("z", "yaw")
+OTHER_AXES_TOLERANCE = 0.01
+"""An attitude trial (``--axes roll,pitch``) may not raise the training p90 of depth or yaw (each
+summed over the attitude search's scenarios, on its own flights) by more than this share over
+the vehicle file's gains: roll and pitch share the vertical thrusters with depth and tilt the
+yaw axis, so gains that hold level at the paper's axes' cost are infeasible (an Optuna
+constraint), the same for every law. Scoring roll and pitch alone let the baselines' attitude
+winners cost them 3–28 % of yaw p90 on Leonard's test family while RAC's moved by 2 % at most
+(docs/results.md)."""
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
 WIDENING_ROUNDS = 4
@@ -373,6 +383,18 @@ def _search(
                 f" (axis {a}): nothing to score it on"
             )
     scenarios = sorted(train)
+    # the paper's axes an attitude search must not cost (OTHER_AXES_TOLERANCE)
+    others = tuple(o for o in OTHER_AXES if o not in axes) if level else ()
+
+    def others_p90(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+        """Per other axis, the Σ over the flown scenarios of its p90 RMSE on ``rows``."""
+        return {
+            o: sum(
+                float(np.percentile([float(r[f"{o}_rmse"]) for r in rows if r["scenario"] == sc], 90))
+                for sc in scenarios
+            )
+            for o in others
+        }
 
     def tasks_for(cfg: VehicleConfig, which: Mapping[str, Sequence[Any]] | None, nominal: bool) -> list[Task]:
         out = []
@@ -401,6 +423,8 @@ def _search(
         }
         if (controller, a) in LAMBDA_AT_MAX_SHARE:
             settings["lambda_at_max_share"] = LAMBDA_AT_MAX_SHARE[(controller, a)]
+        if others:
+            settings["other_axes_tolerance"] = OTHER_AXES_TOLERANCE
         old = study.user_attrs.get("settings")
         if old is None:
             study.set_user_attr("settings", settings)
@@ -425,6 +449,13 @@ def _search(
         st.nominal_rmse = {
             r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in axis_scenarios[a]
         }
+
+    # what the file's gains give the other axes on the training plants: the constraint's reference
+    others_ref = (
+        others_p90(list(run_tasks(tasks_for(config, train, False), scheduler=scheduler, pool=pool)))
+        if others
+        else {}
+    )
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
@@ -468,6 +499,12 @@ def _search(
                     t.set_constraint("lambda_at_max", share - share_max)
                     t.set_user_attr("lambda_at_max", share)
                     t.set_user_attr("lambda_excess", share - share_max)
+                if others:
+                    mine = others_p90(rows)
+                    worst = max(mine[o] / others_ref[o] - 1.0 - OTHER_AXES_TOLERANCE for o in others)
+                    t.set_constraint("other_axes", worst)
+                    t.set_user_attr("other_axes_p90", mine)
+                    t.set_user_attr("other_axes_excess", worst)
                 t.set_user_attr("energy", energy)
                 t.set_user_attr("p90", p90s)
                 st.study.tell(t, score)
@@ -530,6 +567,15 @@ def _search(
                 if share_cap is not None
                 else {}
             ),
+            **(
+                {
+                    "other_axes_p90": best.user_attrs["other_axes_p90"],
+                    "other_axes_reference": others_ref,
+                    "other_axes_tolerance": OTHER_AXES_TOLERANCE,
+                }
+                if others
+                else {}
+            ),
             "allowance_beyond_static": st.cap,
             "train_p90": best.user_attrs["p90"],
             "nominal_rmse_before": st.nominal_rmse,
@@ -551,6 +597,8 @@ def _search(
                 out[a] = {"plants": n_check, "score": score, "energy": energy, "p90": p90s}
                 if (controller, a) in LAMBDA_AT_MAX_SHARE:
                     out[a]["lambda_at_max"] = _lambda_at_max(rows, a, axis_scenarios[a])
+                if others:
+                    out[a]["other_axes_p90"] = others_p90(rows)
             return out
 
         winner_check = checked(result_gains)
@@ -611,13 +659,20 @@ def _keep_or_replace(
     """Keep the file's gains (``start``, the study's first trial) on ``axis`` unless the search's
     winner checks better too: ``rec`` (the axis' record) and ``gains`` (the result) are updated."""
     winner_check = rec["check"]
-    kept = start_check["score"] <= winner_check["score"]
+    # an attitude winner must also leave the paper's axes on the check plants within the
+    # tolerance of what the file's gains give them there (OTHER_AXES_TOLERANCE)
+    costs_others = any(
+        v > (1.0 + OTHER_AXES_TOLERANCE) * start_check["other_axes_p90"][o]
+        for o, v in winner_check.get("other_axes_p90", {}).items()
+    )
+    kept = start_check["score"] <= winner_check["score"] or costs_others
     rec["file_gains"] = {
         "training_score": start.value,
         "check_score": start_check["score"],
         "winner_training_score": rec["score"],
         "winner_check_score": winner_check["score"],
         "kept": kept,
+        **({"costs_other_axes": costs_others} if "other_axes_p90" in winner_check else {}),
     }
     if not kept:
         return
@@ -632,6 +687,8 @@ def _keep_or_replace(
     )
     if "lambda_at_max" in start.user_attrs:
         rec["lambda_at_max"] = start.user_attrs["lambda_at_max"]
+    if "other_axes_p90" in start.user_attrs:
+        rec["other_axes_p90"] = start.user_attrs["other_axes_p90"]
 
 
 def _lambda_at_max(
@@ -645,9 +702,15 @@ def _lambda_at_max(
 
 
 def _feasible(t: Any) -> bool:
-    """Within the energy budget and, where it applies, Λ off its bound (LAMBDA_AT_MAX_SHARE)."""
+    """Within the energy budget and, where they apply, Λ off its bound (LAMBDA_AT_MAX_SHARE) and
+    the paper's axes no worse than the file's gains leave them (OTHER_AXES_TOLERANCE)."""
     a = t.user_attrs
-    return t.value is not None and a.get("energy_excess", 0.0) <= 0.0 and a.get("lambda_excess", 0.0) <= 0.0
+    return (
+        t.value is not None
+        and a.get("energy_excess", 0.0) <= 0.0
+        and a.get("lambda_excess", 0.0) <= 0.0
+        and a.get("other_axes_excess", 0.0) <= 0.0
+    )
 
 
 def _best_trial(study: Any) -> Any:
@@ -718,6 +781,29 @@ def _is_attitude(rec: Mapping[str, Any]) -> bool:
     return tuple(rec["axes"]) == AXIS_SETS["roll,pitch"]
 
 
+def _other_axes_lines(rec: Mapping[str, Any]) -> list[str]:
+    """What an attitude search left the paper's axes (OTHER_AXES_TOLERANCE), for the doc."""
+    ref = next((a for a in rec["axes"].values() if "other_axes_reference" in a), None)
+    if ref is None:
+        return []
+
+    def fmt(p90: Mapping[str, float]) -> str:
+        return ", ".join(f"{o} {v:.4f}" for o, v in p90.items())
+
+    parts = [f"the file's gains {fmt(ref['other_axes_reference'])}"]
+    parts += [f"{axis}'s winner {fmt(a['other_axes_p90'])}" for axis, a in rec["axes"].items()]
+    chk = ref.get("check", {})
+    if "other_axes_p90" in chk:
+        parts.append(f"the result on the {chk['plants']} check plants {fmt(chk['other_axes_p90'])}")
+    return [
+        "",
+        "Depth and yaw on the same flights (Σ of p90 RMSE over the scenarios; a trial more than"
+        f" {ref['other_axes_tolerance']:.0%} above the file's gains on either was infeasible): "
+        + "; ".join(parts)
+        + ".",
+    ]
+
+
 def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
     """docs/tuning.md, generated from the tuning records."""
     out = [
@@ -765,7 +851,11 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         "centre), under the same budget with the moment that holds the plant's CG shift level as its",
         "static need, on the training plants that can be held at depth and level at all (the static",
         "load and the CG shift's moments together within 85 % of every thruster; a scenario without",
-        "one is left out: on Leonard S2). A vehicle without such a record holds them with gains set",
+        "one is left out: on Leonard S2). Depth and yaw are flown on the same flights, and a trial",
+        f"that raises either's training p90 by more than {OTHER_AXES_TOLERANCE:.0%} over the file's gains is",
+        "infeasible; a winner replaces the file's gains only if depth and yaw stay within that on the",
+        "check plants too (the attitude shares the vertical thrusters with depth, and tilts the yaw",
+        "axis; since 2026-12-21). A vehicle without such a record holds them with gains set",
         "by hand (on the",
         "BlueROV2 Heavy, ArduSub's default attitude stiffness scaled to the axis authority,",
         "docs/control.md).",
@@ -808,11 +898,14 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                 f"| {axis} | {a['score']:.3f} | {a['energy']:.0f} | {1 + a['energy_excess']:.0%}"
                 f" | {p90} | {chk_s} |"
             )
+        out += _other_axes_lines(rec)
         for axis, a in rec["axes"].items():
             fg = a.get("file_gains")
             if fg:
                 which = (
                     "**kept the file's gains**: the winner scored lower on the training plants only"
+                    if fg["kept"] and not fg.get("costs_other_axes")
+                    else "**kept the file's gains**: the winner cost depth or yaw on the check plants"
                     if fg["kept"]
                     else "took the winner: it scored lower on the training and the check plants"
                 )

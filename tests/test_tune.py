@@ -15,10 +15,12 @@ from autopilot.tune import (
     AXIS_SCENARIOS,
     BUDGET_FRACTION,
     LAMBDA_AT_MAX_SHARE,
+    OTHER_AXES_TOLERANCE,
     TRAIN_FAMILY_N,
     TRAIN_SEED,
     Bounds,
     _best_trial,
+    _feasible,
     _full_gains,
     _keep_or_replace,
     _lambda_at_max,
@@ -253,20 +255,23 @@ def test_a_search_with_no_feasible_trial_names_the_axis_and_the_remedy(
         )
 
 
-def _scored_study(*trials: tuple[float, float, bool]) -> object:
-    """An in-memory study of trials (K, score, enqueued) with the attributes a search leaves."""
+def _scored_study(*trials: tuple) -> object:
+    """An in-memory study of trials (K, score, enqueued[, more user attributes]) with the
+    attributes a search leaves."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize")
     dist = {"K": optuna.distributions.FloatDistribution(0.1, 100.0, log=True)}
-    for k, score, enqueued in trials:
+    for k, score, enqueued, *more in trials:
         if enqueued:
             study.enqueue_trial({"K": k})
         t = study.ask(dist)
         t.set_user_attr("energy", 10.0 * k)
         t.set_user_attr("energy_excess", -0.5)
         t.set_user_attr("p90", {"paper-reference": score})
+        for name, value in (more[0] if more else {}).items():
+            t.set_user_attr(name, value)
         study.tell(t, score)
     return study
 
@@ -306,6 +311,57 @@ def test_a_retune_keeps_the_file_gains_unless_the_winner_also_checks_better() ->
     _keep_or_replace(rec, gains, "yaw", {"K": 1.0}, start, start_check)
     assert gains == {"yaw": {"K": 2.0}} and rec["score"] == 0.15 and rec["check"]["score"] == 0.24
     assert rec["file_gains"]["kept"] is False
+
+
+def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept() -> None:
+    ref = {"z": 0.100, "yaw": 0.050}
+
+    def excess(z: float, yaw: float) -> dict[str, float]:  # what the search sets on a trial
+        return {"other_axes_excess": max(z / ref["z"], yaw / ref["yaw"]) - 1.0 - OTHER_AXES_TOLERANCE}
+
+    # the file's gains (on the reference), 0.9 % more depth, then 1.2 % more yaw
+    study = _scored_study(
+        (1.0, 0.20, True, excess(0.100, 0.050)),
+        (2.0, 0.15, True, excess(0.1009, 0.0504)),
+        (3.0, 0.10, False, excess(0.100, 0.0506)),
+    )
+    assert [_feasible(t) for t in study.trials] == [True, True, False]  # 1.2 % more yaw: out
+    assert _best_trial(study).number == 1  # not trial 2, the lowest score
+    start = _start_trial(study)
+
+    def winner(check_z_m: float) -> dict:
+        return {
+            "score": 0.15,
+            "energy": 20.0,
+            "energy_excess": -0.5,
+            "train_p90": {"paper-reference": 0.15},
+            "check": {
+                "plants": 24,
+                "score": 0.20,
+                "energy": 21.0,
+                "p90": {},
+                "other_axes_p90": {"z": check_z_m, "yaw": 0.05},
+            },
+            "bounds": {"K": [0.1, 100.0, True]},
+            "edges": {"K": None},
+        }
+
+    start_check = {
+        "plants": 24,
+        "score": 0.25,
+        "energy": 11.0,
+        "p90": {},
+        "other_axes_p90": {"z": 0.2, "yaw": 0.05},
+    }
+    rec, gains = winner(0.203), {"roll": {"K": 2.0}}
+    # better roll on the check plants too, but 1.5 % more depth there: the file's gains stay
+    _keep_or_replace(rec, gains, "roll", {"K": 1.0}, start, start_check)
+    assert gains == {"roll": {"K": 1.0}} and rec["file_gains"]["costs_other_axes"] is True
+    assert rec["file_gains"]["kept"] is True
+    rec, gains = winner(0.2019), {"roll": {"K": 2.0}}  # within the tolerance: the winner replaces them
+    _keep_or_replace(rec, gains, "roll", {"K": 1.0}, start, start_check)
+    assert gains == {"roll": {"K": 2.0}} and rec["file_gains"]["kept"] is False
+    assert rec["file_gains"]["costs_other_axes"] is False
 
 
 def test_the_doc_says_which_gains_a_retune_kept(tiny_search: tuple[dict, str]) -> None:
@@ -415,8 +471,17 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
         assert 0.0 < min(a["train_p90"].values())
         assert sum(a["train_p90"].values()) == pytest.approx(a["score"])
         assert a["energy"] > 0.0
+    # depth and yaw flown beside: the file's gains are the reference, and no winner is above it
+    # by more than the tolerance (the first trial, those gains, is always feasible)
+    ref = record["axes"]["roll"]["other_axes_reference"]
+    assert set(ref) == {"z", "yaw"} and min(ref.values()) > 0.0
+    for axis in ("roll", "pitch"):
+        a = record["axes"][axis]
+        assert a["other_axes_reference"] == ref and a["other_axes_tolerance"] == OTHER_AXES_TOLERANCE
+        assert max(v / ref[o] for o, v in a["other_axes_p90"].items()) <= 1.0 + OTHER_AXES_TOLERANCE
     doc = tuning_doc([json.loads(json.dumps(record))])
     assert "## leonard: npdgb, roll and pitch" in doc and "| roll | kp |" in doc
+    assert "Depth and yaw on the same flights" in doc and f"the file's gains z {ref['z']:.4f}" in doc
 
 
 def test_the_tuning_doc_is_the_one_its_records_generate() -> None:
