@@ -369,11 +369,14 @@ def test_guided_velocity_target(service: Service) -> None:
         depth = c.wait_for("LOCAL_POSITION_NED", None, 5.0).z  # streamed at the telemetry rate
     assert depth >= start + 0.3
     # the stream stops: the reference comes to rest at most the look-ahead beyond the last target
-    seen = _hold_depth(c, depth, 0.3, 3)
+    seen = _hold_depth(c, depth, 0.3, 4)
     assert max(seen) - min(seen[-5:]) < 0.3
-    # at rest: the last samples' median is where the first ones' was (measured 0–2.3 mm apart).
-    # One sample is noisy: ±5 mm, and once, under a loaded CI run, a single 3 cm spike.
-    assert abs(statistics.median(seen[-4:]) - statistics.median(seen[1:5])) < 0.01, seen
+    # at rest: after the first heartbeat's worth of samples (the stop, which a loaded machine
+    # stretches), the last samples' median is where the first ones' was (measured 0–2.3 mm
+    # apart). One sample is noisy: ±5 mm, and once, under a loaded CI run, a single 3 cm spike;
+    # and once, in a loaded full suite, the first samples were still 1 cm short of the rest.
+    rest = seen[len(seen) // 4 :]
+    assert abs(statistics.median(rest[-4:]) - statistics.median(rest[:4])) < 0.01, seen
     assert c.wait_for("HEARTBEAT", None, 5.0).custom_mode == MODE_GUIDED
 
 
