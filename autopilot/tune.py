@@ -995,6 +995,12 @@ def cli(args: Any) -> int:
             f"{', on an edge: ' + ', '.join(edges) if edges else ''}",
             file=sys.stderr,
         )
+        if "other_axes_reference" in a:
+            beside = ", ".join(
+                f"{o} {v:.4f} (file's gains {a['other_axes_reference'][o]:.4f})"
+                for o, v in a["other_axes_p90"].items()
+            )
+            print(f"{axis}: depth and yaw on its flights, Σ p90: {beside}", file=sys.stderr)
     print(f"record: {rec_path}  gains: {block_path}", file=sys.stderr)
     if args.apply:
         apply_to_vehicle_file(Path(config.path), gains_block(record, config), args.controller)

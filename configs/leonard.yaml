@@ -82,43 +82,43 @@ autopilot:
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 5.526, Gamma: 11282, sigma0: 15.32, mu: 0.003255, gamma: 0.15, lambda_min: 26.06, beta: 1.768, Lambda_max: 117.3, delta: 0.015, epsilon: 0}
-    roll:  {Lambda0: 0.966, Gamma: 7.959, sigma0: 11.27, mu: 0.007532, gamma: 0.15, lambda_min: 0.239, beta: 5.226, Lambda_max: 41.07, delta: 0.015, epsilon: 0}
-    pitch: {Lambda0: 1.411, Gamma: 7.759, sigma0: 12.28, mu: 0.01439, gamma: 0.15, lambda_min: 2.185, beta: 2.889, Lambda_max: 16.43, delta: 0.015, epsilon: 0}
+    roll:  {Lambda0: 0.5836, Gamma: 10.26, sigma0: 7.473, mu: 0.007025, gamma: 0.15, lambda_min: 0.3607, beta: 4.481, Lambda_max: 34.85, delta: 0.015, epsilon: 0}
+    pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0}
     yaw:   {Lambda0: 54.36, Gamma: 51.89, sigma0: 1.109, mu: 0.003244, gamma: 0.15, lambda_min: 18.82, beta: 3.023, Lambda_max: 58.36, delta: 0.015, epsilon: 0}
   raci:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
     z:     {Lambda0: 35.99, Gamma: 271.1, sigma0: 15.28, mu: 0.001745, gamma: 0.15, lambda_min: 1.553, beta: 1.278, Lambda_max: 165.3, delta: 0.015, epsilon: 0, Gamma_b: 1172, bias_max: 49.8, leak: 0.01487}
-    roll:  {Lambda0: 1.362, Gamma: 33.98, sigma0: 3.062, mu: 0.008343, gamma: 0.15, lambda_min: 4.095, beta: 3.319, Lambda_max: 32.81, delta: 0.015, epsilon: 0, Gamma_b: 4.36, bias_max: 6.64, leak: 0.03286}
-    pitch: {Lambda0: 0.5082, Gamma: 103.6, sigma0: 11.59, mu: 0.006752, gamma: 0.15, lambda_min: 4.51, beta: 1.65, Lambda_max: 8.612, delta: 0.015, epsilon: 0, Gamma_b: 38.13, bias_max: 7.47, leak: 0.3909}
+    roll:  {Lambda0: 0.4172, Gamma: 25.21, sigma0: 5.762, mu: 0.00547, gamma: 0.15, lambda_min: 4.839, beta: 2.128, Lambda_max: 15.77, delta: 0.015, epsilon: 0, Gamma_b: 13.3, bias_max: 6.64, leak: 0.07304}
+    pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2}
     yaw:   {Lambda0: 11.77, Gamma: 188.9, sigma0: 1.658, mu: 0.004589, gamma: 0.15, lambda_min: 5.092, beta: 2.476, Lambda_max: 48.46, delta: 0.015, epsilon: 0, Gamma_b: 46.34, bias_max: 9.628, leak: 0.09398}
   pid:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     y:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     z:     {kp: 1340, ki: 685, kd: 1289, i_max: 124}
-    roll:  {kp: 61.96, ki: 86.25, kd: 18.48, i_max: 8.068}
-    pitch: {kp: 115.6, ki: 296.4, kd: 29.77, i_max: 1.072}
+    roll:  {kp: 22.56, ki: 0.4097, kd: 1.512, i_max: 0.9103}
+    pitch: {kp: 10, ki: 0.3735, kd: 2, i_max: 2}
     yaw:   {kp: 188.9, ki: 1.692, kd: 55.95, i_max: 1.992}
   npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     z:     {kp: 3368, kd: 807.2, sat_p: 69.02, sat_d: 121.9}
-    roll:  {kp: 72.31, kd: 553.7, sat_p: 14.06, sat_d: 0.806}
-    pitch: {kp: 176, kd: 57.23, sat_p: 17.53, sat_d: 12.81}
+    roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
+    pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
     yaw:   {kp: 158.5, kd: 42.48, sat_p: 20.9, sat_d: 12.24}
   smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
     z:     {K: 214.6, beta: 1.835, sigma0: 6.164}
-    roll:  {K: 7.608, beta: 3.606, sigma0: 6.255}
-    pitch: {K: 12.4, beta: 3.06, sigma0: 6.539}
+    roll:  {K: 1, beta: 1, sigma0: 10}
+    pitch: {K: 1, beta: 1, sigma0: 10}
     yaw:   {K: 106.2, beta: 3.732, sigma0: 0.4311}
   ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 33.2}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 16.6}
     z:     {pos_p: 1.228, accel_max: 1, vel_p: 6.94, vel_i: 5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.522, acc_i: 0.2629, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}
-    roll:  {pos_p: 15.08, accel_max: 2.094, vel_p: 1.629, vel_i: 0.0345, vel_d: 0.02236, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 6.64}
-    pitch: {pos_p: 28.67, accel_max: 2.094, vel_p: 1.464, vel_i: 0.1844, vel_d: 0.0001307, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 7.47}
+    roll:  {pos_p: 9.72, accel_max: 2.094, vel_p: 0.9923, vel_i: 0.6788, vel_d: 0.005843, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 6.64}
+    pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 7.47}
     yaw:   {pos_p: 3.334, accel_max: 2.094, vel_p: 8.466, vel_i: 0.1997, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.006585, acc_i: 0.005139, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
   trajectory:
     max_speed_m_s: 0.1
