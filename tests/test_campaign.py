@@ -154,13 +154,14 @@ def test_every_run_records_how_level_the_plant_stayed(tmp_path: Path) -> None:
         assert levels(r) is plant_levels(p, r["scenario"])
     nominal = next(float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) == NOMINAL)
     family = [float(r["tilt_max_deg"]) for r in rows if int(r["plant"]) != NOMINAL]
-    # measured 2026-12-21 (after the first 10 s), the PID's tuned roll and pitch gains: nominal
-    # 0.58° (0.31° with the hand-set ones, 0.26° on paper-reference: the tuned gains are stiffer
-    # on the noise); the family's worst (CG +2.5 cm x, −2.8 cm y, raised 1.8 cm: at rest 50° off
-    # level) 43.8°, which Leonard's thrusters cannot bring level (its busiest would need 146 %);
-    # plant 0, which they can (84 %), 5.2°
-    assert nominal < 0.7 and max(family) > 40.0
-    assert next(float(r["tilt_max_deg"]) for r in rows if r["plant"] == "0") < 6.0
+    # measured 2026-12-21 (after the first 10 s), the PID's roll gains searched under the depth
+    # and yaw constraint and its hand-set pitch gains (ki at the bottom of its range, 0.37):
+    # nominal 0.72° (0.58° with the first searched attitude, 0.31° with the hand-set one, 0.26°
+    # on paper-reference); the family's worst (CG +2.5 cm x, −2.8 cm y, raised 1.8 cm: at rest
+    # 50° off level) 45.0°, which Leonard's thrusters cannot bring level (its busiest would need
+    # 146 %); plant 0, which they can (84 %), 10.2° (5.2° with the first searched pitch gains)
+    assert nominal < 0.8 and max(family) > 40.0
+    assert next(float(r["tilt_max_deg"]) for r in rows if r["plant"] == "0") < 11.0
     (level,) = attitude(rows)
     assert level["n"] == 3 and level["nominal_tilt_max_deg"] == pytest.approx(nominal)
     assert level["tilt_max_deg_max"] == pytest.approx(max(family))

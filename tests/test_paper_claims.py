@@ -37,7 +37,7 @@ def rmse(controller: str, scenario: str, axis: str) -> float:
 @pytest.mark.parametrize(("law", "limit_s"), [("rac", 0.65), ("raci", 1.4)])  # measured 0.60, 1.35 s
 def test_s1c1_each_push_is_rejected_and_the_vehicle_back_on_its_trajectory(law: str, limit_s: float) -> None:
     """Paper: the push is rejected and the vehicle back on its trajectory within ~2 s: within
-    2 cm again 0.40/0.05/0.60 s after each push's end (``rac``), 1.35/0.10/1.00 s (``raci``, whose
+    2 cm again 0.40/0.05/0.60 s after each push's end (``rac``), 1.35/0.10/0.95 s (``raci``, whose
     depth gains, searched again with the tuned attitude gains on 2026-12-21, trade the nominal
     recovery for the family's p90: 0.65/0.20/0.65 s before)."""
     r = flight(law, "S1-C1")
@@ -94,10 +94,10 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
 @pytest.mark.parametrize(
     ("law", "scenario", "axis", "ratio"),
     [
-        # measured 0.986 of the best baseline (SMC) since every law's roll and pitch were tuned
-        # and z and yaw searched again with them (2026-12-21; 0.955 with the hand-set attitude)
-        ("rac", "S1-C1", "z", 0.992),
-        ("raci", "S1-C2", "yaw", 0.99),  # 0.981 of ArduSub's cascade (a loss, 1.009, before)
+        # measured 0.940 of the best baseline (SMC) since roll and pitch were searched again
+        # with depth and yaw as a constraint (2026-12-21 afternoon; 0.986 with the first tuned
+        # attitude, 0.955 with the hand-set one)
+        ("rac", "S1-C1", "z", 0.96),
         ("raci", "S2", "z", 0.96),  # 0.935 of ArduSub's cascade (a loss, 1.498, before)
     ],
 )
@@ -111,20 +111,23 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 @pytest.mark.parametrize(
     ("scenario", "axis", "ratio"),
     [
-        ("paper-reference", "z", 1.18),  # measured 1.144: NPDGB 2.5 mm against RACI 2.9 mm
-        ("S1-C1", "z", 1.25),  # 1.218: SMC 0.0258 m against 0.0315 m
-        ("S1-C2", "z", 1.18),  # 1.148: NPDGB 2.5 mm against 2.9 mm
+        ("paper-reference", "z", 1.16),  # measured 1.128: NPDGB 2.6 mm against RACI 2.9 mm
+        ("S1-C1", "z", 1.21),  # 1.176: SMC 0.0266 m against 0.0312 m
+        ("S1-C2", "z", 1.16),  # 1.127: NPDGB 2.6 mm against 2.9 mm
         ("paper-reference", "yaw", 1.02),  # 1.003: NPDGB
         ("S1-C1", "yaw", 1.02),  # 1.003: NPDGB
+        # 1.008: ArduSub's cascade (0.981, a win, with the first tuned attitude, whose gains had
+        # cost the baselines' yaw; its roll was searched again under the constraint)
+        ("S1-C2", "yaw", 1.03),
         ("S2", "yaw", 1.02),  # 1.001: SMC
     ],
 )
 def test_the_comparisons_raci_loses_on_the_nominal_vehicle(scenario: str, axis: str, ratio: float) -> None:
     """Reported, not hidden: with every law searched by the same `autopilot tune` (48 trials and
     its widening rounds, then 48 more started from that winner; roll and pitch 32 more, then z
-    and yaw 48 more with them) and RACI's Λ_z kept off its bound, RACI loses every nominal
-    comparison to the best baseline but S1-C2 yaw and S2 depth, by the measured ratios in the
-    comments (docs/results.md). Pinned so that a change
-    that widens a loss fails."""
+    and yaw 48 more with them, then roll and pitch 32 more with depth and yaw as a constraint)
+    and RACI's Λ_z kept off its bound, RACI loses every nominal comparison to the best baseline
+    but S2 depth, by the measured ratios in the comments (docs/results.md). Pinned so that a
+    change that widens a loss fails."""
     best = min(rmse(b, scenario, axis) for b in BASELINES)
     assert rmse("raci", scenario, axis) <= ratio * best
