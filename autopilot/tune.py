@@ -672,7 +672,15 @@ def _keep_or_replace(
         "winner_training_score": rec["score"],
         "winner_check_score": winner_check["score"],
         "kept": kept,
-        **({"costs_other_axes": costs_others} if "other_axes_p90" in winner_check else {}),
+        **(
+            {
+                "costs_other_axes": costs_others,
+                "winner_check_other_axes_p90": winner_check["other_axes_p90"],
+                "check_other_axes_p90": start_check["other_axes_p90"],
+            }
+            if "other_axes_p90" in winner_check
+            else {}
+        ),
     }
     if not kept:
         return
@@ -906,6 +914,16 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                     "**kept the file's gains**: the winner scored lower on the training plants only"
                     if fg["kept"] and not fg.get("costs_other_axes")
                     else "**kept the file's gains**: the winner cost depth or yaw on the check plants"
+                    + (
+                        " ("
+                        + ", ".join(
+                            f"{o} {v:.4f} against {fg['check_other_axes_p90'][o]:.4f}"
+                            for o, v in fg["winner_check_other_axes_p90"].items()
+                        )
+                        + ")"
+                        if "winner_check_other_axes_p90" in fg
+                        else ""
+                    )
                     if fg["kept"]
                     else "took the winner: it scored lower on the training and the check plants"
                 )

@@ -358,6 +358,12 @@ def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept
     _keep_or_replace(rec, gains, "roll", {"K": 1.0}, start, start_check)
     assert gains == {"roll": {"K": 1.0}} and rec["file_gains"]["costs_other_axes"] is True
     assert rec["file_gains"]["kept"] is True
+    assert rec["file_gains"]["winner_check_other_axes_p90"] == {"z": 0.203, "yaw": 0.05}
+    assert rec["file_gains"]["check_other_axes_p90"] == start_check["other_axes_p90"]
+    shipped = json.loads((CONFIG_DIR / "tuning" / "tune-leonard-smc-roll-pitch.json").read_text())
+    roll = {**shipped["axes"]["roll"], "file_gains": rec["file_gains"]}
+    doc = tuning_doc([{**shipped, "axes": {**shipped["axes"], "roll": roll}}])
+    assert "the winner cost depth or yaw on the check plants (z 0.2030 against 0.2000" in doc
     rec, gains = winner(0.2019), {"roll": {"K": 2.0}}  # within the tolerance: the winner replaces them
     _keep_or_replace(rec, gains, "roll", {"K": 1.0}, start, start_check)
     assert gains == {"roll": {"K": 2.0}} and rec["file_gains"]["kept"] is False
