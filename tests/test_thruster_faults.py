@@ -87,11 +87,11 @@ def test_dead_vertical_thruster_on_leonard_holds_depth_and_yaw_and_names_the_los
     # (the pushes need 60 N up; two thrusters give 43 N: the vehicle sinks 35-46 cm in each)
     assert healthy.rmse(healthy.z_err_true_m, 10.0) < 0.030
     assert 0.105 < told.rmse(told.z_err_true_m, 10.0) < 0.122
-    # between the pushes depth is held as well as healthy once reallocated: measured 3.8-4.4 mm
-    # (healthy 3.7-4.0 mm), unaware 7.9-8.8 mm
+    # between the pushes depth is held as well as healthy once reallocated: measured 3.5-4.2 mm
+    # (healthy 3.4-3.6 mm), unaware 7.1-7.8 mm (7.9-8.8 mm with RAC's hand-set roll gains)
     for a, b in HOLDS:
         assert told.rmse(told.z_err_true_m, a, b) < 0.0049
-        assert unaware.rmse(unaware.z_err_true_m, a, b) > 0.0072
+        assert unaware.rmse(unaware.z_err_true_m, a, b) > 0.0066
         assert told.rmse(told.z_err_true_m, a, b) < 1.3 * healthy.rmse(healthy.z_err_true_m, a, b)
     # yaw held: RMSE from 10 s 0.0123-0.0125 rad in all three runs
     assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.0135
@@ -114,11 +114,13 @@ def test_weak_vertical_thruster_keeps_every_axis() -> None:
 
 def test_told_weak_vertical_thruster_flies_s1c1_pushes_as_untold_and_holds_better() -> None:
     # S1-C1 with T5 at half thrust from 10 s, seed 1. Depth RMSE from 10 s measured: untold
-    # 0.0659 m, told 0.0685 m (0.296 m when level 0 also had to keep pitch balanced: 32 N of depth
+    # 0.0642 m, told 0.0630 m since RAC's roll gains were searched (2026-12-21; 0.0659 and
+    # 0.0685 m with the hand-set ones; 0.296 m when level 0 also had to keep pitch balanced: 32 N of depth
     # authority instead of 54 N). Both put every vertical thruster at full thrust through each
     # push; the told RAC meets the push with a lower Λ_z (it held better before), so it sinks a
     # little more in pushes 1 and 3 (0.249 and 0.303 m, untold 0.244 and 0.276 m) and less in
-    # push 2 (0.197 m, untold 0.202 m). Between the pushes told holds 5.1-5.8 mm, untold 6.0-6.7.
+    # push 2 (0.197 m, untold 0.202 m) (with the hand-set roll gains). Between the pushes told
+    # holds 3.4-3.8 mm, untold 4.1-4.3 (5.1-5.8 and 6.0-6.7 with the hand-set roll gains).
     untold = fly_with_gcs(LEONARD, _dead(efficiency=0.5))
     told = fly_with_gcs(LEONARD, _dead(efficiency=0.5), param_sets=((10.0, "MOT_5_HEALTH", 0.5),))
     assert told.first("No axis lost (thr 5@50%)") == pytest.approx(10.0)
@@ -126,11 +128,12 @@ def test_told_weak_vertical_thruster_flies_s1c1_pushes_as_untold_and_holds_bette
     assert 0.062 < untold_rmse < 0.070
     assert told_rmse < 0.071 and told_rmse < 1.06 * untold_rmse
     for a, b in HOLDS:
-        assert told.rmse(told.z_err_true_m, a, b) < 0.0061
+        assert told.rmse(told.z_err_true_m, a, b) < 0.0042
         assert told.rmse(told.z_err_true_m, a, b) < 0.93 * untold.rmse(untold.z_err_true_m, a, b)
-    # pitch in the last hold: told −0.005 rad, untold −0.011 rad (the told allocation balances it)
+    # pitch in the last hold: told −0.0092 rad, untold −0.0111 rad (the told allocation balances
+    # it; told −0.005 rad with RAC's hand-set roll gains)
     last = [p for t, p in zip(told.t_s, told.pitch_true_rad, strict=True) if 50.0 <= t < 60.0]
-    assert abs(sum(last) / len(last)) < 0.008
+    assert abs(sum(last) / len(last)) < 0.0098
     assert told.rmse(told.yaw_err_true_rad, 10.0) < 0.014
     assert all(1100 <= p <= 1900 for row in told.pwm_us for p in row)
 
