@@ -1023,6 +1023,13 @@ def cli(args: Any) -> int:
     if args.apply:
         apply_to_vehicle_file(Path(config.path), gains_block(record, config), args.controller)
         print(f"written into {config.path}", file=sys.stderr)
+        # the parameter defaults a ground station reads follow the file's gains; the shipped
+        # parameter reference (docs/parameters.md) is Leonard's
+        print(
+            f"its parameter defaults changed: python -m autopilot.gcs.params {config.name}"
+            " prints their table (docs/parameters.md is leonard's)",
+            file=sys.stderr,
+        )
     if args.doc:
         records = [json.loads(p.read_text(encoding="utf-8")) for p in sorted(out.glob("tune-*.json"))]
         Path(args.doc).write_text(tuning_doc(records), encoding="utf-8")
