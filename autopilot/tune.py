@@ -388,13 +388,7 @@ def _search(
 
     def others_p90(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
         """Per other axis, the Σ over the flown scenarios of its p90 RMSE on ``rows``."""
-        return {
-            o: sum(
-                float(np.percentile([float(r[f"{o}_rmse"]) for r in rows if r["scenario"] == sc], 90))
-                for sc in scenarios
-            )
-            for o in others
-        }
+        return {o: sum(_p90s(rows, o, scenarios).values()) for o in others}
 
     def tasks_for(cfg: VehicleConfig, which: Mapping[str, Sequence[Any]] | None, nominal: bool) -> list[Task]:
         out = []
@@ -443,34 +437,27 @@ def _search(
         if start_from_file and not study.trials:
             study.enqueue_trial(file_start(controller, config, a, bounds))
         studies[a] = AxisStudy(a, study, bounds, cap, {})
-    # the nominal plant under the vehicle file's gains: recorded as the starting point
-    base_rows = list(run_tasks(tasks_for(config, None, True), scheduler=scheduler, pool=pool))
+    # the vehicle file's gains, flown once: on the nominal plant (recorded as the starting point)
+    # and, for an attitude search, on the training plants (the other axes' reference)
+    base_rows = list(
+        run_tasks(tasks_for(config, train if others else None, True), scheduler=scheduler, pool=pool)
+    )
+    nominal_rows = [r for r in base_rows if int(r["plant"]) == NOMINAL]
     for a, st in studies.items():
         st.nominal_rmse = {
-            r["scenario"]: float(r[f"{a}_rmse"]) for r in base_rows if r["scenario"] in axis_scenarios[a]
+            r["scenario"]: float(r[f"{a}_rmse"]) for r in nominal_rows if r["scenario"] in axis_scenarios[a]
         }
-
-    # what the file's gains give the other axes on the training plants: the constraint's reference
-    others_ref = (
-        others_p90(list(run_tasks(tasks_for(config, train, False), scheduler=scheduler, pool=pool)))
-        if others
-        else {}
-    )
+    others_ref = others_p90([r for r in base_rows if int(r["plant"]) != NOMINAL]) if others else {}
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
     ) -> tuple[float, float, float, dict[str, float]]:
         """Score (Σ of the scenarios' p90 RMSEs), mean energy, budget excess (> 0: infeasible), p90s."""
-        score, energy, caps, p90s = 0.0, [], [], {}
-        for sc in axis_scenarios[st.axis]:
-            mine = [r for r in rows if r["scenario"] == sc]
-            p90 = float(np.percentile([float(r[f"{st.axis}_rmse"]) for r in mine], 90))
-            p90s[sc] = p90
-            score += p90
-            energy += [float(r[f"{st.axis}_energy"]) for r in mine]
-            caps += [run_energy_cap(config, st.axis, r) for r in mine]
-        mean_e, mean_cap = float(np.mean(energy)), float(np.mean(caps))
-        return score, mean_e, mean_e / mean_cap - 1.0, p90s
+        p90s = _p90s(rows, st.axis, axis_scenarios[st.axis])
+        mine = [r for sc in p90s for r in rows if r["scenario"] == sc]  # the order summed before
+        mean_e = float(np.mean([float(r[f"{st.axis}_energy"]) for r in mine]))
+        mean_cap = float(np.mean([run_energy_cap(config, st.axis, r) for r in mine]))
+        return sum(p90s.values()), mean_e, mean_e / mean_cap - 1.0, p90s
 
     def run_round(n_trials: int, label: str) -> None:
         bar = None
@@ -501,7 +488,7 @@ def _search(
                     t.set_user_attr("lambda_excess", share - share_max)
                 if others:
                     mine = others_p90(rows)
-                    worst = max(mine[o] / others_ref[o] - 1.0 - OTHER_AXES_TOLERANCE for o in others)
+                    worst = _other_axes_excess(mine, others_ref)
                     t.set_constraint("other_axes", worst)
                     t.set_user_attr("other_axes_p90", mine)
                     t.set_user_attr("other_axes_excess", worst)
@@ -661,9 +648,9 @@ def _keep_or_replace(
     winner_check = rec["check"]
     # an attitude winner must also leave the paper's axes on the check plants within the
     # tolerance of what the file's gains give them there (OTHER_AXES_TOLERANCE)
-    costs_others = any(
-        v > (1.0 + OTHER_AXES_TOLERANCE) * start_check["other_axes_p90"][o]
-        for o, v in winner_check.get("other_axes_p90", {}).items()
+    costs_others = (
+        "other_axes_p90" in winner_check
+        and _other_axes_excess(winner_check["other_axes_p90"], start_check["other_axes_p90"]) > 0.0
     )
     kept = start_check["score"] <= winner_check["score"] or costs_others
     rec["file_gains"] = {
@@ -697,6 +684,20 @@ def _keep_or_replace(
         rec["lambda_at_max"] = start.user_attrs["lambda_at_max"]
     if "other_axes_p90" in start.user_attrs:
         rec["other_axes_p90"] = start.user_attrs["other_axes_p90"]
+
+
+def _p90s(rows: Sequence[Mapping[str, Any]], axis: str, scenarios: Sequence[str]) -> dict[str, float]:
+    """Per scenario, the p90 of the axis' RMSE over ``rows`` (the search's and the check's score)."""
+    return {
+        sc: float(np.percentile([float(r[f"{axis}_rmse"]) for r in rows if r["scenario"] == sc], 90))
+        for sc in scenarios
+    }
+
+
+def _other_axes_excess(p90: Mapping[str, float], reference: Mapping[str, float]) -> float:
+    """How far the worst of the paper's axes is above ``reference`` beyond OTHER_AXES_TOLERANCE
+    (> 0: the attitude gains cost it too much)."""
+    return max(v / reference[o] - 1.0 - OTHER_AXES_TOLERANCE for o, v in p90.items())
 
 
 def _lambda_at_max(
@@ -812,6 +813,19 @@ def _other_axes_lines(rec: Mapping[str, Any]) -> list[str]:
     ]
 
 
+def _kept_or_took(fg: Mapping[str, Any]) -> str:
+    """Which gains a retune kept, and why (the record's ``file_gains``), for the doc."""
+    if not fg["kept"]:
+        return "took the winner: it scored lower on the training and the check plants"
+    if not fg.get("costs_other_axes"):
+        return "**kept the file's gains**: the winner scored lower on the training plants only"
+    cost = fg.get("winner_check_other_axes_p90", {})
+    said = ", ".join(f"{o} {v:.4f} against {fg['check_other_axes_p90'][o]:.4f}" for o, v in cost.items())
+    return "**kept the file's gains**: the winner cost depth or yaw on the check plants" + (
+        f" ({said})" if said else ""
+    )
+
+
 def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
     """docs/tuning.md, generated from the tuning records."""
     out = [
@@ -909,23 +923,7 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         for axis, a in rec["axes"].items():
             fg = a.get("file_gains")
             if fg:
-                which = (
-                    "**kept the file's gains**: the winner scored lower on the training plants only"
-                    if fg["kept"] and not fg.get("costs_other_axes")
-                    else "**kept the file's gains**: the winner cost depth or yaw on the check plants"
-                    + (
-                        " ("
-                        + ", ".join(
-                            f"{o} {v:.4f} against {fg['check_other_axes_p90'][o]:.4f}"
-                            for o, v in fg["winner_check_other_axes_p90"].items()
-                        )
-                        + ")"
-                        if "winner_check_other_axes_p90" in fg
-                        else ""
-                    )
-                    if fg["kept"]
-                    else "took the winner: it scored lower on the training and the check plants"
-                )
+                which = _kept_or_took(fg)
                 out += [
                     "",
                     f"{axis}: {which} (training {fg['winner_training_score']:.4g} against the file's"
