@@ -276,25 +276,27 @@ def _scored_study(*trials: tuple) -> object:
     return study
 
 
+def _winner_record(check_score: float, **check: object) -> dict:
+    """An axis record as a search leaves it for _keep_or_replace (its winner's check beside)."""
+    return {
+        "score": 0.15,
+        "energy": 20.0,
+        "energy_excess": -0.5,
+        "train_p90": {"paper-reference": 0.15},
+        "check": {"plants": 24, "score": check_score, "energy": 21.0, "p90": {}, **check},
+        "bounds": {"K": [0.1, 100.0, True]},
+        "edges": {"K": None},
+    }
+
+
 def test_a_retune_keeps_the_file_gains_unless_the_winner_also_checks_better() -> None:
     study = _scored_study((1.0, 0.20, True), (2.0, 0.15, True))
     start = _start_trial(study)
     assert start is not None and start.number == 0 and start.params == {"K": 1.0}
     assert _start_trial(_scored_study((3.0, 0.3, False))) is None  # drawn, not the file's gains
 
-    def winner_record(check_score: float) -> dict:
-        return {
-            "score": 0.15,
-            "energy": 20.0,
-            "energy_excess": -0.5,
-            "train_p90": {"paper-reference": 0.15},
-            "check": {"plants": 24, "score": check_score, "energy": 21.0, "p90": {}},
-            "bounds": {"K": [0.1, 100.0, True]},
-            "edges": {"K": None},
-        }
-
     # better on the training plants, worse on the check plants: the file's gains stay
-    rec, gains = winner_record(0.30), {"yaw": {"K": 2.0}}
+    rec, gains = _winner_record(0.30), {"yaw": {"K": 2.0}}
     start_check = {"plants": 24, "score": 0.25, "energy": 11.0, "p90": {}}
     _keep_or_replace(rec, gains, "yaw", {"K": 1.0}, start, start_check)
     assert gains == {"yaw": {"K": 1.0}}
@@ -307,7 +309,7 @@ def test_a_retune_keeps_the_file_gains_unless_the_winner_also_checks_better() ->
         "kept": True,
     }
     # better on both: the winner replaces them
-    rec, gains = winner_record(0.24), {"yaw": {"K": 2.0}}
+    rec, gains = _winner_record(0.24), {"yaw": {"K": 2.0}}
     _keep_or_replace(rec, gains, "yaw", {"K": 1.0}, start, start_check)
     assert gains == {"yaw": {"K": 2.0}} and rec["score"] == 0.15 and rec["check"]["score"] == 0.24
     assert rec["file_gains"]["kept"] is False
@@ -330,21 +332,7 @@ def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept
     start = _start_trial(study)
 
     def winner(check_z_m: float) -> dict:
-        return {
-            "score": 0.15,
-            "energy": 20.0,
-            "energy_excess": -0.5,
-            "train_p90": {"paper-reference": 0.15},
-            "check": {
-                "plants": 24,
-                "score": 0.20,
-                "energy": 21.0,
-                "p90": {},
-                "other_axes_p90": {"z": check_z_m, "yaw": 0.05},
-            },
-            "bounds": {"K": [0.1, 100.0, True]},
-            "edges": {"K": None},
-        }
+        return _winner_record(0.20, other_axes_p90={"z": check_z_m, "yaw": 0.05})
 
     start_check = {
         "plants": 24,
