@@ -102,10 +102,10 @@ autopilot:
   npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
-    z:     {kp: 3368, kd: 807.2, sat_p: 69.02, sat_d: 121.9}
+    z:     {kp: 2680, kd: 796.6, sat_p: 93.81, sat_d: 89.82}
     roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
     pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
-    yaw:   {kp: 158.5, kd: 42.48, sat_p: 20.9, sat_d: 12.24}
+    yaw:   {kp: 170, kd: 59.38, sat_p: 26.42, sat_d: 15.63}
   smc:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
@@ -119,7 +119,7 @@ autopilot:
     z:     {pos_p: 1.228, accel_max: 1, vel_p: 6.94, vel_i: 5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.522, acc_i: 0.2629, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}
     roll:  {pos_p: 9.72, accel_max: 2.094, vel_p: 0.9923, vel_i: 0.6788, vel_d: 0.005843, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 6.64}
     pitch: {pos_p: 6, accel_max: 2.094, vel_p: 0.135, vel_i: 0.09, vel_d: 0.0036, vel_imax: 0.444, vel_flt_t_hz: 30, vel_flt_e_hz: 0, vel_flt_d_hz: 30, acc_p: 0, acc_i: 0, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 7.47}
-    yaw:   {pos_p: 3.334, accel_max: 2.094, vel_p: 8.466, vel_i: 0.1997, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.006585, acc_i: 0.005139, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
+    yaw:   {pos_p: 3.046, accel_max: 2.094, vel_p: 6.741, vel_i: 0.02892, vel_d: 0, vel_imax: 0.222, vel_flt_t_hz: 5, vel_flt_e_hz: 0, vel_flt_d_hz: 5, acc_p: 0.1552, acc_i: 0.02664, acc_d: 0, acc_imax: 0, acc_flt_e_hz: 0, acc_flt_d_hz: 0, authority: 9.628}
   trajectory:
     max_speed_m_s: 0.1
     max_accel_m_s2: 0.05

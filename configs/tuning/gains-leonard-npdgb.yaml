@@ -1,7 +1,7 @@
   npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
-    z:     {kp: 3368, kd: 807.2, sat_p: 69.02, sat_d: 121.9}
-    roll:  {kp: 72.31, kd: 553.7, sat_p: 14.06, sat_d: 0.806}
-    pitch: {kp: 176, kd: 57.23, sat_p: 17.53, sat_d: 12.81}
-    yaw:   {kp: 158.5, kd: 42.48, sat_p: 20.9, sat_d: 12.24}
+    z:     {kp: 2680, kd: 796.6, sat_p: 93.81, sat_d: 89.82}
+    roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
+    pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
+    yaw:   {kp: 170, kd: 59.38, sat_p: 26.42, sat_d: 15.63}
