@@ -81,11 +81,12 @@ def test_s2_raci_holds_the_raised_floatability_and_lambda_leaves_its_bound() -> 
 
 def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
     """Paper: RAC cuts S2 depth RMSE to 0.35 of NPDGB's with 0.74 of its depth energy. Here
-    RACI's ratio is 0.41 (RAC's 1.42: the paper's law loses to NPDGB here); the energy is not
-    cut (0.99): holding 36 N of floatability for 60 s is most of it whatever the law
-    (docs/results.md)."""
-    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.44
-    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.50
+    RACI's ratio is 0.353 (RAC's 1.21: the paper's law loses to NPDGB here; 0.42 and 1.43
+    before NPDGB's fourth z search, which raised its nominal S2 RMSE 9.3 → 10.9 mm while its
+    family p90 fell); the energy is not cut (0.997): holding 36 N of floatability for 60 s is
+    most of it whatever the law (docs/results.md)."""
+    assert rmse("raci", "S2", "z") / rmse("npdgb", "S2", "z") <= 0.37
+    assert rmse("rac", "S2", "z") / rmse("npdgb", "S2", "z") <= 1.25
     e = {c: flight(c, "S2").axes["z"]["energy"] for c in ("raci", "npdgb")}
     assert e["raci"] is not None and e["npdgb"] is not None
     assert e["raci"] / e["npdgb"] <= 1.0
@@ -98,7 +99,10 @@ def test_s2_against_npdgb_beside_the_papers_ratios() -> None:
         # with depth and yaw as a constraint (2026-12-21 afternoon; 0.986 with the first tuned
         # attitude, 0.955 with the hand-set one)
         ("rac", "S1-C1", "z", 0.96),
-        ("raci", "S2", "z", 0.96),  # 0.935 of ArduSub's cascade (a loss, 1.498, before)
+        ("raci", "S2", "z", 0.96),  # 0.937 of ArduSub's cascade (a loss, 1.498, before)
+        # 0.986 of ArduSub's cascade since its yaw was searched a fourth time (1.008, a loss,
+        # before; 0.981 with the first tuned attitude)
+        ("raci", "S1-C2", "yaw", 0.995),
     ],
 )
 def test_where_the_adaptive_law_beats_every_tuned_baseline(
@@ -111,23 +115,21 @@ def test_where_the_adaptive_law_beats_every_tuned_baseline(
 @pytest.mark.parametrize(
     ("scenario", "axis", "ratio"),
     [
-        ("paper-reference", "z", 1.16),  # measured 1.128: NPDGB 2.6 mm against RACI 2.9 mm
+        ("paper-reference", "z", 1.15),  # measured 1.116: NPDGB 2.6 mm against RACI 2.9 mm
         ("S1-C1", "z", 1.21),  # 1.176: SMC 0.0266 m against 0.0312 m
-        ("S1-C2", "z", 1.16),  # 1.127: NPDGB 2.6 mm against 2.9 mm
-        ("paper-reference", "yaw", 1.02),  # 1.003: NPDGB
-        ("S1-C1", "yaw", 1.02),  # 1.003: NPDGB
-        # 1.008: ArduSub's cascade (0.981, a win, with the first tuned attitude, whose gains had
-        # cost the baselines' yaw; its roll was searched again under the constraint)
-        ("S1-C2", "yaw", 1.03),
-        ("S2", "yaw", 1.02),  # 1.001: SMC
+        ("S1-C2", "z", 1.16),  # 1.126: NPDGB 2.6 mm against 2.9 mm
+        ("paper-reference", "yaw", 1.02),  # 1.009: NPDGB (its yaw searched a fourth time)
+        ("S1-C1", "yaw", 1.02),  # 1.009: NPDGB
+        ("S2", "yaw", 1.02),  # 1.003: NPDGB
     ],
 )
 def test_the_comparisons_raci_loses_on_the_nominal_vehicle(scenario: str, axis: str, ratio: float) -> None:
     """Reported, not hidden: with every law searched by the same `autopilot tune` (48 trials and
     its widening rounds, then 48 more started from that winner; roll and pitch 32 more, then z
-    and yaw 48 more with them, then roll and pitch 32 more with depth and yaw as a constraint)
-    and RACI's Λ_z kept off its bound, RACI loses every nominal comparison to the best baseline
-    but S2 depth, by the measured ratios in the comments (docs/results.md). Pinned so that a
+    and yaw 48 more with them, then roll and pitch 32 more with depth and yaw as a constraint,
+    then z and yaw 48 more) and RACI's Λ_z kept off its bound, RACI loses every nominal
+    comparison to the best baseline but S2 depth and S1-C2 yaw, by the measured ratios in the
+    comments (docs/results.md). Pinned so that a
     change that widens a loss fails."""
     best = min(rmse(b, scenario, axis) for b in BASELINES)
     assert rmse("raci", scenario, axis) <= ratio * best
