@@ -271,7 +271,11 @@ def _robustness_commands(sub: Any) -> None:
     )
     tu.add_argument("--storage", metavar="URL", help="Optuna storage (default: sqlite in --out, resumable)")
     tu.add_argument(
-        "--out", default="configs/tuning", metavar="DIR", help="records folder (default configs/tuning)"
+        "--out",
+        default="configs/tuning",
+        metavar="DIR",
+        help="records folder (default configs/tuning); an attitude search keeps the depth and yaw"
+        " reference of the last record there when it has the same depth and yaw gains",
     )
     tu.add_argument("--apply", action="store_true", help="write the tuned gains into the vehicle file")
     tu.add_argument("--doc", metavar="PATH", help="regenerate this tuning doc from every record in --out")

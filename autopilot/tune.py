@@ -106,7 +106,8 @@ the vehicle file's gains: roll and pitch share the vertical thrusters with depth
 yaw axis, so gains that hold level at the paper's axes' cost are infeasible (an Optuna
 constraint), the same for every law. Scoring roll and pitch alone let the baselines' attitude
 winners cost them 3–28 % of yaw p90 on Leonard's test family while RAC's moved by 2 % at most
-(docs/results.md)."""
+(docs/results.md). A later attitude search with the same depth and yaw gains keeps the lower
+reference of the earlier one (:func:`carried_reference`)."""
 EDGE_FRACTION = 0.03
 WIDEN = 3.0
 WIDENING_ROUNDS = 4
@@ -348,12 +349,15 @@ def _search(
     progress: bool = True,
     axes: Sequence[str] = ("z", "yaw"),
     start_from_file: bool = True,
+    previous: Mapping[str, Any] | None = None,
     pool: Any = None,
 ) -> dict[str, Any]:
     """The search itself, on ``pool`` (local) or at ``scheduler`` (Dask).
 
     ``start_from_file``: a new study's first trial is the vehicle file's gains for the law
-    (:func:`file_start`), so that a search never ends worse than what the file had."""
+    (:func:`file_start`), so that a search never ends worse than what the file had.
+    ``previous``: the last record of the same search (an attitude search's depth and yaw
+    reference is carried from it, :func:`carried_reference`)."""
     try:
         import optuna
     except ImportError:
@@ -447,7 +451,22 @@ def _search(
         st.nominal_rmse = {
             r["scenario"]: float(r[f"{a}_rmse"]) for r in nominal_rows if r["scenario"] in axis_scenarios[a]
         }
-    others_ref = others_p90([r for r in base_rows if int(r["plant"]) != NOMINAL]) if others else {}
+    others_measured = others_p90([r for r in base_rows if int(r["plant"]) != NOMINAL]) if others else {}
+    # the depth and yaw gains the reference is flown with; a repeated attitude search with them
+    # keeps the lowest reference any search had, so that each cannot spend the tolerance again
+    others_key = {
+        "family_digest": family.digest(),
+        "train_plants": {sc: [m.index for m in ms] for sc, ms in train.items()},
+        "check_plants": {sc: [m.index for m in ms] for sc, ms in held.items()},
+        "sim_seeds": list(seeds),
+        "other_axes_gains": {
+            o: dataclasses.asdict(getattr(config.autopilot, controller)[o])
+            for o in others
+            if o in getattr(config.autopilot, controller)
+        },
+    }
+    carried = carried_reference(previous, others_key) if others else None
+    others_ref = lower_of(others_measured, carried["reference"] if carried else None)
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
@@ -597,13 +616,37 @@ def _search(
             start = _start_trial(st.study)
             if start is not None and _feasible(start) and start.number != _best_trial(st.study).number:
                 differ[a] = start
+        start_check: dict[str, dict[str, Any]] = {}
         if differ:
             start_gains = {a: _full_gains(controller, config, a, t.params) for a, t in differ.items()}
             # every differing axis' file gains in one set of flights (z and yaw are nearly
             # decoupled, as in the search itself); each axis then chooses on its own score
             start_check = checked({**result_gains, **start_gains})
+            # the keep rule's depth and yaw reference: the file's gains', or lower if carried
+            check_floor = carried.get("check_reference") if carried else None
             for a, t in differ.items():
-                _keep_or_replace(axes_record[a], result_gains, a, start_gains[a], t, start_check[a])
+                _keep_or_replace(
+                    axes_record[a], result_gains, a, start_gains[a], t, start_check[a], check_floor
+                )
+    other_axes: dict[str, Any] = {}
+    if others:
+        other_axes = {
+            **others_key,
+            "reference": others_ref,
+            "measured": others_measured,
+            "carried_from": carried["date"] if carried else None,
+        }
+        if check:
+            # what the file's gains gave depth and yaw on the check plants (the winner's flights
+            # when the winner is the file's gains), lowered by a carried one, for the next search
+            file_check = (
+                next(iter(start_check.values()))["other_axes_p90"]
+                if start_check
+                else next(iter(winner_check.values()))["other_axes_p90"]
+            )
+            other_axes["check_reference"] = lower_of(
+                file_check, carried.get("check_reference") if carried else None
+            )
     return {
         "vehicle": config.name,
         "controller": controller,
@@ -623,6 +666,7 @@ def _search(
         "widened": widened,
         "gains": result_gains,
         "axes": axes_record,
+        **({"other_axes": other_axes} if other_axes else {}),
         "history": history,
     }
 
@@ -642,15 +686,22 @@ def _keep_or_replace(
     start_gains: dict[str, float],
     start: Any,
     start_check: Mapping[str, Any],
+    other_axes_floor: Mapping[str, float] | None = None,
 ) -> None:
     """Keep the file's gains (``start``, the study's first trial) on ``axis`` unless the search's
-    winner checks better too: ``rec`` (the axis' record) and ``gains`` (the result) are updated."""
+    winner checks better too: ``rec`` (the axis' record) and ``gains`` (the result) are updated.
+    ``other_axes_floor``: a carried depth and yaw reference on the check plants
+    (:func:`carried_reference`), used where it is below what the file's gains give."""
     winner_check = rec["check"]
     # an attitude winner must also leave the paper's axes on the check plants within the
-    # tolerance of what the file's gains give them there (OTHER_AXES_TOLERANCE)
+    # tolerance of what the file's gains give them there (OTHER_AXES_TOLERANCE), or of a lower
+    # reference an earlier search with the same depth and yaw gains had
+    reference = (
+        lower_of(start_check["other_axes_p90"], other_axes_floor) if "other_axes_p90" in start_check else {}
+    )
     costs_others = (
         "other_axes_p90" in winner_check
-        and _other_axes_excess(winner_check["other_axes_p90"], start_check["other_axes_p90"]) > 0.0
+        and _other_axes_excess(winner_check["other_axes_p90"], reference) > 0.0
     )
     kept = start_check["score"] <= winner_check["score"] or costs_others
     rec["file_gains"] = {
@@ -664,6 +715,11 @@ def _keep_or_replace(
                 "costs_other_axes": costs_others,
                 "winner_check_other_axes_p90": winner_check["other_axes_p90"],
                 "check_other_axes_p90": start_check["other_axes_p90"],
+                **(
+                    {"check_other_axes_reference": reference}
+                    if reference != start_check["other_axes_p90"]
+                    else {}
+                ),
             }
             if "other_axes_p90" in winner_check
             else {}
@@ -684,6 +740,32 @@ def _keep_or_replace(
         rec["lambda_at_max"] = start.user_attrs["lambda_at_max"]
     if "other_axes_p90" in start.user_attrs:
         rec["other_axes_p90"] = start.user_attrs["other_axes_p90"]
+
+
+def carried_reference(previous: Mapping[str, Any] | None, key: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The depth and yaw reference of an earlier attitude search (its record, ``previous``)
+    that a new one keeps: only when that search flew the same family, training and check
+    plants and seeds, and the same depth and yaw gains (``key``, as the record keeps them).
+    Each attitude search may cost depth and yaw up to OTHER_AXES_TOLERANCE over its reference;
+    with the reference carried, a series of searches cannot spend it once per search. None
+    when there is nothing to carry (the first search, or the depth or yaw gains changed)."""
+    if not previous:
+        return None
+    kept = previous.get("other_axes")
+    if not isinstance(kept, Mapping) or "reference" not in kept:
+        return None
+    if any(json.dumps(kept.get(k), sort_keys=True) != json.dumps(v, sort_keys=True) for k, v in key.items()):
+        return None
+    return {
+        "reference": dict(kept["reference"]),
+        "check_reference": dict(kept["check_reference"]) if "check_reference" in kept else None,
+        "date": previous.get("date"),
+    }
+
+
+def lower_of(p90: Mapping[str, float], floor: Mapping[str, float] | None) -> dict[str, float]:
+    """Per axis the lower of ``p90`` and ``floor`` (a carried reference; None: ``p90``)."""
+    return {o: min(v, floor[o]) if floor and o in floor else v for o, v in p90.items()}
 
 
 def _p90s(rows: Sequence[Mapping[str, Any]], axis: str, scenarios: Sequence[str]) -> dict[str, float]:
@@ -799,7 +881,15 @@ def _other_axes_lines(rec: Mapping[str, Any]) -> list[str]:
     def fmt(p90: Mapping[str, float]) -> str:
         return ", ".join(f"{o} {v:.4f}" for o, v in p90.items())
 
-    parts = [f"the file's gains {fmt(ref['other_axes_reference'])}"]
+    kept = rec.get("other_axes", {})
+    if kept.get("carried_from"):
+        parts = [
+            f"the reference carried from the search of {kept['carried_from']} (the same depth and yaw"
+            f" gains) {fmt(ref['other_axes_reference'])}, the file's gains now {fmt(kept['measured'])}"
+        ]
+    else:
+        parts = [f"the file's gains {fmt(ref['other_axes_reference'])}"]
+    against = "the reference" if kept.get("carried_from") else "the file's gains"
     parts += [f"{axis}'s winner {fmt(a['other_axes_p90'])}" for axis, a in rec["axes"].items()]
     chk = ref.get("check", {})
     if "other_axes_p90" in chk:
@@ -807,9 +897,8 @@ def _other_axes_lines(rec: Mapping[str, Any]) -> list[str]:
     return [
         "",
         "Depth and yaw on the same flights (Σ of p90 RMSE over the scenarios; a trial more than"
-        f" {ref['other_axes_tolerance']:.0%} above the file's gains on either was infeasible): "
-        + "; ".join(parts)
-        + ".",
+        f" {ref['other_axes_tolerance']:.0%} above {against}"
+        " on either was infeasible): " + "; ".join(parts) + ".",
     ]
 
 
@@ -820,7 +909,8 @@ def _kept_or_took(fg: Mapping[str, Any]) -> str:
     if not fg.get("costs_other_axes"):
         return "**kept the file's gains**: the winner scored lower on the training plants only"
     cost = fg.get("winner_check_other_axes_p90", {})
-    said = ", ".join(f"{o} {v:.4f} against {fg['check_other_axes_p90'][o]:.4f}" for o, v in cost.items())
+    against = fg.get("check_other_axes_reference", fg.get("check_other_axes_p90", {}))
+    said = ", ".join(f"{o} {v:.4f} against {against[o]:.4f}" for o, v in cost.items())
     return "**kept the file's gains**: the winner cost depth or yaw on the check plants" + (
         f" ({said})" if said else ""
     )
@@ -877,9 +967,12 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
         f"that raises either's training p90 by more than {OTHER_AXES_TOLERANCE:.0%} over the file's gains is",
         "infeasible; a winner replaces the file's gains only if depth and yaw stay within that on the",
         "check plants too (the attitude shares the vertical thrusters with depth, and tilts the yaw",
-        "axis; since 2026-12-21). A vehicle without such a record holds them with gains set",
-        "by hand. The BlueROV2 Heavy's start from ArduSub's default attitude stiffness scaled to",
-        "the axis authority (docs/control.md), and its records below kept them for every law.",
+        "axis; since 2026-12-21). An attitude search after another with the same depth and yaw gains,",
+        "plants and seeds keeps the earlier search's reference where it is lower, so that a series of",
+        "searches cannot spend the tolerance once each. A vehicle without such a record holds them",
+        "with gains set by hand. The BlueROV2 Heavy's start from ArduSub's default attitude",
+        "stiffness scaled to the axis authority (docs/control.md), and its records below kept them",
+        "for every law.",
         "",
         "Not searched here: the estimator (`estimation.depth_accel_hz` 0.6 Hz, chosen earlier for the",
         "lowest ż noise, 0.8 cm/s, of 0.5–1.5 Hz), and x and y (held only with a position source).",
@@ -979,6 +1072,21 @@ def cli(args: Any) -> int:
         print(f"autopilot: error: {exc}", file=sys.stderr)
         return 2
     storage = args.storage or f"sqlite:///{(out / 'optuna.sqlite3').resolve()}"
+    axes = AXIS_SETS[args.axes]
+    # the last record of this search, whose depth and yaw reference an attitude search keeps
+    prev_path = (
+        out
+        / f"tune-{record_stem({'vehicle': config.name, 'controller': args.controller, 'axes': axes})}.json"
+    )
+    previous = None
+    if prev_path.is_file():
+        try:
+            previous = json.loads(prev_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            print(
+                f"autopilot: warning: {prev_path}: not a readable record ({exc}); not carried",
+                file=sys.stderr,
+            )
     try:
         record = tune(
             config,
@@ -992,7 +1100,8 @@ def cli(args: Any) -> int:
             scheduler=args.scheduler,
             progress=not args.quiet,
             start_from_file=not args.from_scratch,
-            axes=AXIS_SETS[args.axes],
+            axes=axes,
+            previous=previous,
         )
     except TuneError as exc:
         print(f"autopilot: error: {exc}", file=sys.stderr)
@@ -1011,8 +1120,10 @@ def cli(args: Any) -> int:
             file=sys.stderr,
         )
         if "other_axes_reference" in a:
+            since = record.get("other_axes", {}).get("carried_from")
+            label = f"reference carried from {since}" if since else "file's gains"
             beside = ", ".join(
-                f"{o} {v:.4f} (file's gains {a['other_axes_reference'][o]:.4f})"
+                f"{o} {v:.4f} ({label} {a['other_axes_reference'][o]:.4f})"
                 for o, v in a["other_axes_p90"].items()
             )
             print(f"{axis}: depth and yaw on its flights, Σ p90: {beside}", file=sys.stderr)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -26,8 +27,10 @@ from autopilot.tune import (
     _lambda_at_max,
     _start_trial,
     apply_to_vehicle_file,
+    carried_reference,
     file_start,
     gains_block,
+    lower_of,
     on_edge,
     resumed_bounds,
     run_energy_cap,
@@ -358,6 +361,67 @@ def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept
     assert rec["file_gains"]["costs_other_axes"] is False
 
 
+def test_a_repeated_attitude_search_keeps_the_lowest_depth_and_yaw_reference() -> None:
+    """Each attitude search may cost depth and yaw up to the tolerance over its reference; a
+    search after it with the same depth and yaw gains, plants and seeds keeps the earlier,
+    lower reference, so that a series of searches cannot spend the tolerance once each."""
+    key = {
+        "family_digest": "abc",
+        "train_plants": {"S1-C1": [3]},
+        "check_plants": {"S1-C1": [7]},
+        "sim_seeds": [1],
+        "other_axes_gains": {"z": {"K": 1.0}, "yaw": {"K": 2.0}},
+    }
+    previous = {
+        "date": "2026-12-20",
+        "other_axes": {
+            **key,
+            "reference": {"z": 0.100, "yaw": 0.050},
+            "check_reference": {"z": 0.2, "yaw": 0.06},
+        },
+    }
+    carried = carried_reference(json.loads(json.dumps(previous)), key)  # as read back from the record
+    assert carried == {
+        "reference": {"z": 0.100, "yaw": 0.050},
+        "check_reference": {"z": 0.2, "yaw": 0.06},
+        "date": "2026-12-20",
+    }
+    # the file's gains now give 0.9 % more depth (a winner took it) and less yaw: the lower of each
+    assert lower_of({"z": 0.1009, "yaw": 0.049}, carried["reference"]) == {"z": 0.100, "yaw": 0.049}
+    assert lower_of({"z": 0.1009}, None) == {"z": 0.1009}
+    # nothing is carried across other depth or yaw gains, plants, seeds or family, nor from a
+    # record without one (the z and yaw searches' records, those before this rule)
+    for name, other in (
+        ("other_axes_gains", {"z": {"K": 1.5}, "yaw": {"K": 2.0}}),
+        ("train_plants", {"S1-C1": [4]}),
+        ("sim_seeds", [2]),
+        ("family_digest", "abd"),
+    ):
+        assert carried_reference(previous, {**key, name: other}) is None
+    assert carried_reference({"date": "2026-12-20", "axes": {}}, key) is None
+    assert carried_reference(None, key) is None
+    # the keep rule on the check plants uses the carried reference where it is lower: a winner
+    # 0.9 % above what the file's gains give now, but 1.9 % above the carried 0.200, is refused
+    study = _scored_study((1.0, 0.20, True, {}), (2.0, 0.15, True, {}))
+    start_check = {
+        "plants": 24,
+        "score": 0.25,
+        "energy": 11.0,
+        "p90": {},
+        "other_axes_p90": {"z": 0.202, "yaw": 0.05},
+    }
+    rec, gains = _winner_record(0.20, other_axes_p90={"z": 0.2038, "yaw": 0.05}), {"roll": {"K": 2.0}}
+    _keep_or_replace(
+        rec, gains, "roll", {"K": 1.0}, _start_trial(study), start_check, {"z": 0.200, "yaw": 0.06}
+    )
+    assert gains == {"roll": {"K": 1.0}} and rec["file_gains"]["costs_other_axes"] is True
+    assert rec["file_gains"]["check_other_axes_reference"] == {"z": 0.200, "yaw": 0.05}
+    assert rec["file_gains"]["check_other_axes_p90"] == {"z": 0.202, "yaw": 0.05}
+    rec, gains = _winner_record(0.20, other_axes_p90={"z": 0.2038, "yaw": 0.05}), {"roll": {"K": 2.0}}
+    _keep_or_replace(rec, gains, "roll", {"K": 1.0}, _start_trial(study), start_check)  # no floor
+    assert gains == {"roll": {"K": 2.0}} and "check_other_axes_reference" not in rec["file_gains"]
+
+
 def test_the_doc_says_which_gains_a_retune_kept(tiny_search: tuple[dict, str]) -> None:
     rec = json.loads(json.dumps(tiny_search[0]))
     rec["axes"]["yaw"]["file_gains"] = {
@@ -476,6 +540,32 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
     doc = tuning_doc([json.loads(json.dumps(record))])
     assert "## leonard: npdgb, roll and pitch" in doc and "| roll | kp |" in doc
     assert "Depth and yaw on the same flights" in doc and f"the file's gains z {ref['z']:.4f}" in doc
+    kept = record["other_axes"]
+    assert kept["reference"] == ref == kept["measured"] and kept["carried_from"] is None
+    assert kept["other_axes_gains"] == {
+        o: dataclasses.asdict(LEONARD.autopilot.npdgb[o]) for o in ("z", "yaw")
+    }
+    # searched again after it, with the same depth and yaw gains: its reference is kept where it
+    # is lower than what the file's gains give now (here lowered by 0.1 %, as if a winner had
+    # taken that much), so that the second search cannot spend the tolerance again
+    previous = json.loads(json.dumps(record))
+    previous["other_axes"]["reference"] = {o: v * 0.999 for o, v in ref.items()}
+    again = tune(
+        LEONARD,
+        "npdgb",
+        FAMILY,
+        trials=1,
+        plants=1,
+        storage=f"sqlite:///{tmp_path / 'att2.sqlite3'}",
+        workers=1,
+        progress=False,
+        axes=("roll", "pitch"),
+        previous=previous,
+    )
+    assert again["other_axes"]["measured"] == ref  # the same flights, the same numbers
+    assert again["other_axes"]["carried_from"] == record["date"]
+    assert again["axes"]["roll"]["other_axes_reference"] == previous["other_axes"]["reference"]
+    assert "the reference carried from the search of" in tuning_doc([json.loads(json.dumps(again))])
 
 
 def test_the_tuning_doc_is_the_one_its_records_generate() -> None:
