@@ -318,6 +318,11 @@ def test_a_retune_keeps_the_file_gains_unless_the_winner_also_checks_better() ->
     assert rec["file_gains"]["kept"] is False
 
 
+def _file_gains_check(z_m: float) -> dict:
+    """The file's gains on the check plants, as an attitude search flies them (depth and yaw beside)."""
+    return {"plants": 24, "score": 0.25, "energy": 11.0, "p90": {}, "other_axes_p90": {"z": z_m, "yaw": 0.05}}
+
+
 def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept() -> None:
     ref = {"z": 0.100, "yaw": 0.050}
 
@@ -337,13 +342,7 @@ def test_an_attitude_winner_that_costs_depth_or_yaw_is_neither_feasible_nor_kept
     def winner(check_z_m: float) -> dict:
         return _winner_record(0.20, other_axes_p90={"z": check_z_m, "yaw": 0.05})
 
-    start_check = {
-        "plants": 24,
-        "score": 0.25,
-        "energy": 11.0,
-        "p90": {},
-        "other_axes_p90": {"z": 0.2, "yaw": 0.05},
-    }
+    start_check = _file_gains_check(0.2)
     rec, gains = winner(0.203), {"roll": {"K": 2.0}}
     # better roll on the check plants too, but 1.5 % more depth there: the file's gains stay
     _keep_or_replace(rec, gains, "roll", {"K": 1.0}, start, start_check)
@@ -403,13 +402,7 @@ def test_a_repeated_attitude_search_keeps_the_lowest_depth_and_yaw_reference() -
     # the keep rule on the check plants uses the carried reference where it is lower: a winner
     # 0.9 % above what the file's gains give now, but 1.9 % above the carried 0.200, is refused
     study = _scored_study((1.0, 0.20, True, {}), (2.0, 0.15, True, {}))
-    start_check = {
-        "plants": 24,
-        "score": 0.25,
-        "energy": 11.0,
-        "p90": {},
-        "other_axes_p90": {"z": 0.202, "yaw": 0.05},
-    }
+    start_check = _file_gains_check(0.202)
     rec, gains = _winner_record(0.20, other_axes_p90={"z": 0.2038, "yaw": 0.05}), {"roll": {"K": 2.0}}
     _keep_or_replace(
         rec, gains, "roll", {"K": 1.0}, _start_trial(study), start_check, {"z": 0.200, "yaw": 0.06}
