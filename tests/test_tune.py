@@ -496,17 +496,21 @@ def test_the_attitude_record_is_its_own_file_and_the_cli_offers_both_axis_sets(t
 
 
 def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -> None:
-    record = tune(
-        LEONARD,
-        "npdgb",
-        FAMILY,
-        trials=2,
-        plants=1,
-        storage=f"sqlite:///{tmp_path / 'att.sqlite3'}",
-        workers=1,
-        progress=False,
-        axes=("roll", "pitch"),
-    )
+    def attitude_search(trials: int, name: str, previous: dict | None = None) -> dict:
+        return tune(
+            LEONARD,
+            "npdgb",
+            FAMILY,
+            trials=trials,
+            plants=1,
+            storage=f"sqlite:///{tmp_path / name}",
+            workers=1,
+            progress=False,
+            axes=("roll", "pitch"),
+            previous=previous,
+        )
+
+    record = attitude_search(2, "att.sqlite3")
     assert list(record["axes"]) == ["roll", "pitch"] and set(record["gains"]) == {"roll", "pitch"}
     # scored on the first training plants its thrusters can hold at depth *and* level: on the
     # others the tilt is what the CG shift forces beyond the authority, whatever the gains
@@ -543,18 +547,7 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
     # taken that much), so that the second search cannot spend the tolerance again
     previous = json.loads(json.dumps(record))
     previous["other_axes"]["reference"] = {o: v * 0.999 for o, v in ref.items()}
-    again = tune(
-        LEONARD,
-        "npdgb",
-        FAMILY,
-        trials=1,
-        plants=1,
-        storage=f"sqlite:///{tmp_path / 'att2.sqlite3'}",
-        workers=1,
-        progress=False,
-        axes=("roll", "pitch"),
-        previous=previous,
-    )
+    again = attitude_search(1, "att2.sqlite3", previous)
     assert again["other_axes"]["measured"] == ref  # the same flights, the same numbers
     assert again["other_axes"]["carried_from"] == record["date"]
     assert again["axes"]["roll"]["other_axes_reference"] == previous["other_axes"]["reference"]
