@@ -452,21 +452,20 @@ def _search(
             r["scenario"]: float(r[f"{a}_rmse"]) for r in nominal_rows if r["scenario"] in axis_scenarios[a]
         }
     others_measured = others_p90([r for r in base_rows if int(r["plant"]) != NOMINAL]) if others else {}
-    # the depth and yaw gains the reference is flown with; a repeated attitude search with them
-    # keeps the lowest reference any search had, so that each cannot spend the tolerance again
-    others_key = {
+    # what this search flies (kept in its record), and the depth and yaw gains the reference is
+    # flown with: a repeated attitude search with both the same keeps the lowest reference any
+    # search had, so that each cannot spend the tolerance again
+    flown = {
         "family_digest": family.digest(),
         "train_plants": {sc: [m.index for m in ms] for sc, ms in train.items()},
         "check_plants": {sc: [m.index for m in ms] for sc, ms in held.items()},
         "sim_seeds": list(seeds),
-        "other_axes_gains": {
-            o: dataclasses.asdict(getattr(config.autopilot, controller)[o])
-            for o in others
-            if o in getattr(config.autopilot, controller)
-        },
     }
-    carried = carried_reference(previous, others_key) if others else None
+    law_gains = getattr(config.autopilot, controller)
+    other_gains = {o: dataclasses.asdict(law_gains[o]) for o in others if o in law_gains}
+    carried = carried_reference(previous, flown, other_gains) if others else None
     others_ref = lower_of(others_measured, carried["reference"] if carried else None)
+    check_floor = carried["check_reference"] if carried else None
 
     def objective_rows(
         rows: Sequence[Mapping[str, Any]], st: AxisStudy
@@ -623,7 +622,6 @@ def _search(
             # decoupled, as in the search itself); each axis then chooses on its own score
             start_check = checked({**result_gains, **start_gains})
             # the keep rule's depth and yaw reference: the file's gains', or lower if carried
-            check_floor = carried.get("check_reference") if carried else None
             for a, t in differ.items():
                 _keep_or_replace(
                     axes_record[a], result_gains, a, start_gains[a], t, start_check[a], check_floor
@@ -631,7 +629,7 @@ def _search(
     other_axes: dict[str, Any] = {}
     if others:
         other_axes = {
-            **others_key,
+            "gains": other_gains,
             "reference": others_ref,
             "measured": others_measured,
             "carried_from": carried["date"] if carried else None,
@@ -644,19 +642,15 @@ def _search(
                 if start_check
                 else next(iter(winner_check.values()))["other_axes_p90"]
             )
-            other_axes["check_reference"] = lower_of(
-                file_check, carried.get("check_reference") if carried else None
-            )
+            other_axes["check_reference"] = lower_of(file_check, check_floor)
     return {
         "vehicle": config.name,
         "controller": controller,
         "date": _dt.date.today().isoformat(),
         "family": family.name,
-        "family_digest": family.digest(),
+        "family_digest": flown["family_digest"],
         "train_seed": TRAIN_SEED,
-        "train_plants": {sc: [m.index for m in ms] for sc, ms in train.items()},
-        "check_plants": {sc: [m.index for m in ms] for sc, ms in held.items()},
-        "sim_seeds": list(seeds),
+        **{k: flown[k] for k in ("train_plants", "check_plants", "sim_seeds")},
         "scenarios": {a: list(axis_scenarios[a]) for a in axes},
         "budget_fraction": BUDGET_FRACTION,
         "sampler": f"optuna TPE (seed {sampler_seed}), "
@@ -742,10 +736,13 @@ def _keep_or_replace(
         rec["other_axes_p90"] = start.user_attrs["other_axes_p90"]
 
 
-def carried_reference(previous: Mapping[str, Any] | None, key: Mapping[str, Any]) -> dict[str, Any] | None:
+def carried_reference(
+    previous: Mapping[str, Any] | None, flown: Mapping[str, Any], other_gains: Mapping[str, Any]
+) -> dict[str, Any] | None:
     """The depth and yaw reference of an earlier attitude search (its record, ``previous``)
     that a new one keeps: only when that search flew the same family, training and check
-    plants and seeds, and the same depth and yaw gains (``key``, as the record keeps them).
+    plants and seeds (``flown``, the record's fields of those names) with the same depth and
+    yaw gains (``other_gains``, the record's ``other_axes.gains``).
     Each attitude search may cost depth and yaw up to OTHER_AXES_TOLERANCE over its reference;
     with the reference carried, a series of searches cannot spend it once per search. None
     when there is nothing to carry (the first search, or the depth or yaw gains changed)."""
@@ -754,7 +751,8 @@ def carried_reference(previous: Mapping[str, Any] | None, key: Mapping[str, Any]
     kept = previous.get("other_axes")
     if not isinstance(kept, Mapping) or "reference" not in kept:
         return None
-    if any(json.dumps(kept.get(k), sort_keys=True) != json.dumps(v, sort_keys=True) for k, v in key.items()):
+    then = {**{k: previous.get(k) for k in flown}, "gains": kept.get("gains")}
+    if json.dumps(then, sort_keys=True) != json.dumps({**flown, "gains": other_gains}, sort_keys=True):
         return None
     return {
         "reference": dict(kept["reference"]),
@@ -1073,13 +1071,13 @@ def cli(args: Any) -> int:
         return 2
     storage = args.storage or f"sqlite:///{(out / 'optuna.sqlite3').resolve()}"
     axes = AXIS_SETS[args.axes]
-    # the last record of this search, whose depth and yaw reference an attitude search keeps
+    # the last record of an attitude search, whose depth and yaw reference the next one keeps
     prev_path = (
         out
         / f"tune-{record_stem({'vehicle': config.name, 'controller': args.controller, 'axes': axes})}.json"
     )
     previous = None
-    if prev_path.is_file():
+    if axes == AXIS_SETS["roll,pitch"] and prev_path.is_file():
         try:
             previous = json.loads(prev_path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:

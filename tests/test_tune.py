@@ -364,22 +364,23 @@ def test_a_repeated_attitude_search_keeps_the_lowest_depth_and_yaw_reference() -
     """Each attitude search may cost depth and yaw up to the tolerance over its reference; a
     search after it with the same depth and yaw gains, plants and seeds keeps the earlier,
     lower reference, so that a series of searches cannot spend the tolerance once each."""
-    key = {
+    flown = {
         "family_digest": "abc",
         "train_plants": {"S1-C1": [3]},
         "check_plants": {"S1-C1": [7]},
         "sim_seeds": [1],
-        "other_axes_gains": {"z": {"K": 1.0}, "yaw": {"K": 2.0}},
     }
+    gains = {"z": {"K": 1.0}, "yaw": {"K": 2.0}}
     previous = {
         "date": "2026-12-20",
+        **flown,
         "other_axes": {
-            **key,
+            "gains": gains,
             "reference": {"z": 0.100, "yaw": 0.050},
             "check_reference": {"z": 0.2, "yaw": 0.06},
         },
     }
-    carried = carried_reference(json.loads(json.dumps(previous)), key)  # as read back from the record
+    carried = carried_reference(json.loads(json.dumps(previous)), flown, gains)  # as read back
     assert carried == {
         "reference": {"z": 0.100, "yaw": 0.050},
         "check_reference": {"z": 0.2, "yaw": 0.06},
@@ -390,15 +391,11 @@ def test_a_repeated_attitude_search_keeps_the_lowest_depth_and_yaw_reference() -
     assert lower_of({"z": 0.1009}, None) == {"z": 0.1009}
     # nothing is carried across other depth or yaw gains, plants, seeds or family, nor from a
     # record without one (the z and yaw searches' records, those before this rule)
-    for name, other in (
-        ("other_axes_gains", {"z": {"K": 1.5}, "yaw": {"K": 2.0}}),
-        ("train_plants", {"S1-C1": [4]}),
-        ("sim_seeds", [2]),
-        ("family_digest", "abd"),
-    ):
-        assert carried_reference(previous, {**key, name: other}) is None
-    assert carried_reference({"date": "2026-12-20", "axes": {}}, key) is None
-    assert carried_reference(None, key) is None
+    assert carried_reference(previous, flown, {"z": {"K": 1.5}, "yaw": {"K": 2.0}}) is None
+    for name, other in (("train_plants", {"S1-C1": [4]}), ("sim_seeds", [2]), ("family_digest", "abd")):
+        assert carried_reference(previous, {**flown, name: other}, gains) is None
+    assert carried_reference({"date": "2026-12-20", **flown, "axes": {}}, flown, gains) is None
+    assert carried_reference(None, flown, gains) is None
     # the keep rule on the check plants uses the carried reference where it is lower: a winner
     # 0.9 % above what the file's gains give now, but 1.9 % above the carried 0.200, is refused
     study = _scored_study((1.0, 0.20, True, {}), (2.0, 0.15, True, {}))
@@ -539,9 +536,7 @@ def test_a_tiny_attitude_search_scores_the_true_roll_and_pitch(tmp_path: Path) -
     assert "Depth and yaw on the same flights" in doc and f"the file's gains z {ref['z']:.4f}" in doc
     kept = record["other_axes"]
     assert kept["reference"] == ref == kept["measured"] and kept["carried_from"] is None
-    assert kept["other_axes_gains"] == {
-        o: dataclasses.asdict(LEONARD.autopilot.npdgb[o]) for o in ("z", "yaw")
-    }
+    assert kept["gains"] == {o: dataclasses.asdict(LEONARD.autopilot.npdgb[o]) for o in ("z", "yaw")}
     # searched again after it, with the same depth and yaw gains: its reference is kept where it
     # is lower than what the file's gains give now (here lowered by 0.1 %, as if a winner had
     # taken that much), so that the second search cannot spend the tolerance again
