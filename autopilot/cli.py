@@ -529,6 +529,9 @@ def _print_table(res: dict[str, dict[str, Any]]) -> None:
     print(f"{'axis':<5} {'RMSE':>10} {'IAE':>10} {'ISE':>10} {'energy':>10} {'settle_s':>9}")
     for axis, m in res.items():
         unit = "m" if axis == "z" else "rad"
+        if m["rmse"] is None:  # no sample of this axis was recorded: the flight ended first
+            print(f"{axis:<5} {'-':>10} {'-':>10} {'-':>10} {'-':>10} {'-':>9}   ({unit})")
+            continue
         settle = "-" if m.get("settle_s") is None else f"{m['settle_s']:.1f}"
         extra = f", RMSE {math.degrees(m['rmse']):.2f}°" if axis == "yaw" else ""
         print(
@@ -584,7 +587,8 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         "items_reached": v.reached(),
         "axes": axes,
     }
-    out["axes"]["yaw"]["rmse_deg"] = math.degrees(axes["yaw"]["rmse"])
+    yaw_rmse = axes["yaw"]["rmse"]
+    out["axes"]["yaw"]["rmse_deg"] = None if yaw_rmse is None else math.degrees(yaw_rmse)
     if scenario.name in TABLE_III:
         out["paper_table_iii"] = {
             a: dict(zip(("rmse", "iae", "ise"), vals, strict=True))
@@ -607,7 +611,14 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
             f"{out['sim_s']:.1f} s simulated in {out['wall_s']:.2f} s ({out['realtime_factor']}x real time)"
         )
         _print_table(axes)
-    return 0 if out["completed"] else 1
+    if not out["completed"]:
+        print(
+            f"autopilot scenario: {scenario.name} did not complete: {v.mission_time_s:.1f} of "
+            f"{scenario.duration_s:g} s flown (the log above says why the flight ended)",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
 
 
 def _plot(path: str, trace: Any, title: str) -> None:

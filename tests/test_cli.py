@@ -117,3 +117,62 @@ def test_bad_gcs_url_is_refused(tmp_path: Path) -> None:
     proc = run_cli("sim", "--gcs", "bogus:1:2", "--speed", "max", "--state-dir", str(tmp_path))
     assert proc.returncode == 2 and "--gcs" in proc.stderr and "bogus" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_scenario_whose_sitl_falls_silent_ends_with_a_message_not_a_traceback() -> None:
+    """The SITL stopped (SIGSTOP) once samples flow: the topside reports the link lost, and
+    `autopilot scenario` exits 1 saying how much of the scenario was flown, with no traceback."""
+    import os
+    import signal
+    import subprocess
+    import threading
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "autopilot.cli", "scenario", "paper-reference", "--json", "-"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lost = threading.Event()
+    err: list[str] = []
+
+    def read_stderr() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            err.append(line)
+            if "firmware link lost" in line:
+                lost.set()
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    sitl = None
+    try:
+        stopped = threading.Event()
+        for _ in range(2000):  # the SITL child, once it has written ~20 samples to the link
+            pids = children.read_text().split() if children.exists() else []
+            if pids:
+                io = Path(f"/proc/{pids[0]}/io")
+                wchar = int(io.read_text().split("wchar:")[1].split()[0]) if io.exists() else 0
+                if wchar > 3000:
+                    sitl = int(pids[0])
+                    os.kill(sitl, signal.SIGSTOP)
+                    break
+            stopped.wait(0.005)
+        assert sitl is not None, "the SITL never started writing"
+        assert lost.wait(30.0), "".join(err)
+        os.kill(sitl, signal.SIGCONT)  # it then takes the topside's SIGTERM and exits
+        assert proc.stdout is not None
+        out = proc.stdout.read()  # stderr is the reader thread's alone
+        proc.wait(30.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    reader.join(5.0)
+    text = "".join(err)
+    assert proc.returncode == 1, text
+    assert "Traceback" not in text
+    assert "paper-reference did not complete" in text and "of 60 s flown" in text
+    assert '"completed": false' in out
