@@ -44,6 +44,7 @@ __all__ = [
 ]
 
 _READ_SIZE = 65536
+_PENDING_MAX = 1 << 20  # bytes an FdStream keeps for a busy consumer before it stops reading
 _UDP_QUEUE = 1024  # datagrams held for a slow reader before the oldest is dropped
 _EOF_ERRNOS = (errno.EIO, errno.ENXIO, errno.EBADF)  # a pty/serial whose other side is gone
 
@@ -84,10 +85,14 @@ class FdStream:
     One reader at a time; writers are serialised by a lock so frames never interleave.
 
     The fd stays registered with the event loop for reading from the first read that has to
-    wait until the stream is closed, so a reader that keeps up costs one ``os.read`` (everything
-    available, up to 64 KiB) per wake-up and no epoll register/unregister per read. The
-    registration is paused only when the fd turns readable while nobody waits to read (a busy
-    consumer), so a level-triggered poll never spins; the next read that waits resumes it.
+    wait until the stream is closed, and the loop's readable callback does the ``os.read``
+    itself (everything available, up to 64 KiB), as a protocol's ``data_received`` would: the
+    waiting reader wakes with the bytes already read, one loop iteration and one ``os.read``
+    per wake-up, and the drained fd is not reported again, so a level-triggered poll neither
+    spins nor calls back twice and no read registers or unregisters anything. Bytes that arrive
+    while the consumer is busy are kept for its next ``read``; only when more than
+    ``_PENDING_MAX`` of them wait is the registration paused (back-pressure on the peer through
+    the kernel's buffer), and the next read resumes it.
     A write is one ``os.write`` when the fd takes it whole; the writer is registered only while a
     write waits for room.
     """
@@ -114,6 +119,8 @@ class FdStream:
         self._closed = False
         self._eof = False
         self._read_waiter: asyncio.Future[None] | None = None
+        self._pending = bytearray()  # read by the callback, not yet returned by read()
+        self._read_error: OSError | None = None  # raised by the callback's os.read, for read()
         self._write_waiter: asyncio.Future[None] | None = None
         self._reading = False  # the fd is registered with the loop for reading
         self._write_lock = asyncio.Lock()
@@ -125,44 +132,73 @@ class FdStream:
         return self._fd
 
     async def read(self) -> bytes:
-        while not (self._closed or self._eof):
-            try:
-                data = os.read(self._fd, _READ_SIZE)
-            except BlockingIOError:
-                await self._wait_readable()
-                continue
-            except OSError as exc:
-                if exc.errno in _EOF_ERRNOS:
-                    self._eof = True
-                    break
-                raise
-            if not data:
+        while True:
+            if self._closed:
+                return b""
+            if self._pending:
+                data = bytes(self._pending)
+                self._pending.clear()
+                if not self._reading and not self._eof:
+                    self._start_reading()  # paused on a full backlog: resume
+                return data
+            if self._read_error is not None:
+                exc, self._read_error = self._read_error, None
+                raise exc
+            if self._eof:
+                return b""
+            if not self._reading:
+                # nothing registered yet (or resumed after a pause): what the kernel holds now
+                if self._read_now():
+                    continue
+                self._start_reading()
+            await self._wait_readable()
+
+    def _read_now(self) -> bool:
+        """One ``os.read`` into the pending bytes; False when the fd had nothing (EAGAIN)."""
+        try:
+            data = os.read(self._fd, _READ_SIZE)
+        except BlockingIOError:
+            return False
+        except OSError as exc:
+            if exc.errno in _EOF_ERRNOS:
                 self._eof = True
-                break
-            return data
-        return b""
+            else:
+                self._read_error = exc
+            self._stop_reading()
+            return True
+        if data:
+            self._pending += data
+        else:
+            self._eof = True
+            self._stop_reading()
+        return True
+
+    def _start_reading(self) -> None:
+        self._loop.add_reader(self._fd, self._on_readable)
+        self._reading = True
+        self.reader_registrations += 1
+
+    def _stop_reading(self) -> None:
+        if self._reading:
+            self._loop.remove_reader(self._fd)
+            self._reading = False
 
     async def _wait_readable(self) -> None:
         fut: asyncio.Future[None] = self._loop.create_future()
         self._read_waiter = fut
-        if not self._reading:
-            self._loop.add_reader(self._fd, self._on_readable)
-            self._reading = True
-            self.reader_registrations += 1
         try:
             await fut
         finally:
             self._read_waiter = None
 
     def _on_readable(self) -> None:
+        if not self._read_now():
+            return  # spurious wake-up: nothing to read
+        if len(self._pending) > _PENDING_MAX:
+            self._stop_reading()  # nobody drains it: let the kernel's buffer push back
         fut = self._read_waiter
-        if fut is None or fut.done():
-            # nobody waits (the consumer is busy with the last read): pause, or a level-triggered
-            # poll would call back on every loop iteration until it reads
-            self._loop.remove_reader(self._fd)
-            self._reading = False
-            return
-        fut.set_result(None)
+        if fut is not None and not fut.done():
+            fut.set_result(None)
 
     async def write(self, data: bytes) -> None:
         view = memoryview(data)

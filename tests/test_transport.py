@@ -6,12 +6,13 @@ from __future__ import annotations
 import asyncio
 import os
 import tty
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 
 import pytest
 import serial
 
+from firmware_bridge import transport
 from firmware_bridge.connection import ConnectionSpec, parse_connection
 from firmware_bridge.link import FirmwareLink, TopsideLink
 from firmware_bridge.messages import ImuSample, PressureSample, ThrusterCommand, TopsideHeartbeat
@@ -189,6 +190,72 @@ async def test_close_wakes_a_pending_read() -> None:
     await stream.close()  # idempotent
     with pytest.raises(ConnectionError):
         await stream.write(b"x")
+
+
+async def test_a_reader_that_keeps_up_registers_its_fd_once() -> None:
+    """Ping-pong over a real pty, both ends FdStreams, each read waiting before the peer writes:
+    the reader is woken with the bytes the readable callback read, so the fd is registered once
+    for the whole exchange (no epoll register/unregister per read, issue 9) and nothing is lost
+    or reordered."""
+    master, slave_path = open_pty_pair()
+    top = await stream_from_fd(master)
+    fw = await open_stream(f"serial:{slave_path}")
+
+    async def exchange(reader: ByteStream, writer: ByteStream, msg: bytes) -> None:
+        pending = asyncio.create_task(reader.read())
+        await until(lambda: reader._read_waiter is not None)  # type: ignore[attr-defined]
+        await writer.write(msg)
+        got = await asyncio.wait_for(pending, TIMEOUT_S)
+        while len(got) < len(msg):
+            got += await asyncio.wait_for(reader.read(), TIMEOUT_S)
+        assert got == msg
+
+    try:
+        for k in range(200):
+            await exchange(top, fw, b"ping %d;" % k)
+            await exchange(fw, top, b"pong %d;" % k)
+        assert top.reader_registrations == 1
+        assert fw.reader_registrations == 1  # type: ignore[attr-defined]
+    finally:
+        await fw.close()
+        await top.close()
+
+
+async def until(condition: Callable[[], bool], turns: int = 1000) -> None:
+    """Let the event loop run until ``condition()`` holds (a bounded number of turns)."""
+    for _ in range(turns):
+        if condition():
+            return
+        await asyncio.sleep(0)
+    raise AssertionError("condition not reached")
+
+
+async def test_bytes_for_a_busy_reader_wait_in_order_and_a_full_backlog_pauses_reading(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A pipe (its bytes readable at once): while nobody reads, the callback keeps what arrives;
+    past the backlog cap it stops reading (the kernel's buffer pushes back), and the next read
+    returns everything in order and resumes."""
+    monkeypatch.setattr(transport, "_PENDING_MAX", 100)
+    r, w = os.pipe()
+    stream = await stream_from_fd(r, "pipe")
+    try:
+        first = asyncio.create_task(stream.read())
+        await until(lambda: stream._reading)  # the read waits: the fd is registered
+        os.write(w, b"a" * 50)
+        assert await asyncio.wait_for(first, TIMEOUT_S) == b"a" * 50
+        os.write(w, b"b" * 60)  # nobody reads now: kept
+        await until(lambda: len(stream._pending) == 60)
+        os.write(w, b"c" * 60)  # 120 > 100: kept, and reading pauses
+        await until(lambda: not stream._reading)
+        os.write(w, b"d" * 10)  # stays in the pipe while paused
+        assert await stream.read() == b"b" * 60 + b"c" * 60
+        assert stream._reading and stream.reader_registrations == 2
+        assert await asyncio.wait_for(stream.read(), TIMEOUT_S) == b"d" * 10
+        os.close(w)
+        assert await asyncio.wait_for(stream.read(), TIMEOUT_S) == b""  # EOF
+    finally:
+        await stream.close()
 
 
 async def test_pty_url_symlinks_the_slave_for_a_pyserial_peer(tmp_path: Path) -> None:
