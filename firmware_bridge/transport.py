@@ -280,10 +280,36 @@ async def _open_serial(spec: ConnectionSpec, *, flush_input: bool) -> FdStream:
     assert spec.path is not None
     cls = serial.Serial if flush_input else KeepInputSerial
     try:
-        port = cls(spec.path, spec.baud or 115200, timeout=0, write_timeout=0)
+        # exclusive: an flock on the device, so that a second topside (a manual `autopilot run`
+        # beside the service, a stale process reconnecting) cannot share the link and send its
+        # own thruster commands between ours
+        port = cls(spec.path, spec.baud or 115200, timeout=0, write_timeout=0, exclusive=True)
     except (serial.SerialException, OSError, ValueError) as exc:
+        if isinstance(exc, serial.SerialException) and exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK):
+            raise ConnectionError(
+                f"serial port {spec.path} is in use by another process{_holders(spec.path)}: "
+                "only one program may drive the link"
+            ) from None
         raise ConnectionError(f"cannot open serial port {spec.path}: {exc}") from None
     return FdStream(port.fileno(), str(spec), on_close=port.close, close_fd=False)
+
+
+def _holders(path: str) -> str:
+    """' (PID 123 autopilot, …)': the other processes with ``path`` open, read from /proc."""
+    try:
+        target = os.path.realpath(path)
+        found = []
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            if int(pid) == os.getpid():
+                continue
+            with contextlib.suppress(OSError):
+                fds = Path(f"/proc/{pid}/fd")
+                if any(os.readlink(fd) == target for fd in fds.iterdir()):
+                    name = Path(f"/proc/{pid}/comm").read_text().strip()
+                    found.append(f"PID {pid} {name}")
+    except OSError:
+        return ""
+    return f" ({', '.join(found)})" if found else ""
 
 
 async def _open_pty(spec: ConnectionSpec) -> FdStream:

@@ -69,6 +69,33 @@ def test_run_waits_for_a_missing_device(tmp_path: Path) -> None:
     assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
 
 
+def test_run_waits_for_a_port_another_program_holds(tmp_path: Path) -> None:
+    """A second topside (a manual `autopilot run` beside the service) does not share the link:
+    it says who holds the port and waits for it, as for a missing device."""
+    import subprocess
+
+    from firmware_bridge.transport import open_pty_pair
+    from tests.helpers import Proc
+    from tests.test_transport import HOLD_PORT
+
+    master, slave = open_pty_pair()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_PORT, slave], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        args = ["run", "--config", "configs/leonard.yaml", "--link", f"serial:{slave}:115200"]
+        proc = Proc([sys.executable, "-m", "autopilot.cli", *args, "--state-dir", str(tmp_path), "--no-tlog"])
+        line = proc.wait_for("is in use by another process", 30.0)
+        assert f"PID {holder.pid} python" in line and "retrying" in line
+        assert proc.stop() == 0, proc.output()
+    finally:
+        holder.communicate("", timeout=10.0)
+        import os
+
+        os.close(master)
+
+
 def test_sim_flies_a_mission_file_in_lockstep() -> None:
     proc = run_cli("sim", "--mission", "configs/missions/five_items.txt", "--speed", "max", "--quiet")
     assert proc.returncode == 0, proc.stderr
