@@ -65,8 +65,13 @@ def test_run_waits_for_a_missing_device(tmp_path: Path) -> None:
 
     args = ["run", "--config", "configs/leonard.yaml", "--link", "serial:/dev/does-not-exist:115200"]
     proc = Proc([sys.executable, "-m", "autopilot.cli", *args, "--state-dir", str(tmp_path), "--no-tlog"])
-    proc.wait_for("firmware link serial:/dev/does-not-exist:115200 not available", 30.0)
-    assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
+    try:
+        proc.wait_for("firmware link serial:/dev/does-not-exist:115200 not available", 30.0)
+        assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
+    finally:
+        if proc.alive():
+            proc.p.kill()
+            proc.p.wait()
 
 
 def test_run_waits_for_a_port_another_program_holds(tmp_path: Path) -> None:
@@ -82,6 +87,7 @@ def test_run_waits_for_a_port_another_program_holds(tmp_path: Path) -> None:
     holder = subprocess.Popen(
         [sys.executable, "-c", HOLD_PORT, slave], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
     )
+    proc: Proc | None = None
     try:
         assert holder.stdout is not None and holder.stdout.readline() == "held\n"
         args = ["run", "--config", "configs/leonard.yaml", "--link", f"serial:{slave}:115200"]
@@ -90,6 +96,9 @@ def test_run_waits_for_a_port_another_program_holds(tmp_path: Path) -> None:
         assert f"PID {holder.pid} python" in line and "retrying" in line
         assert proc.stop() == 0, proc.output()
     finally:
+        if proc is not None and proc.alive():
+            proc.p.kill()  # a failed assertion must not leave it retrying the path of a reused pty
+            proc.p.wait()
         holder.communicate("", timeout=10.0)
         import os
 
