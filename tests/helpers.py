@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import json
 import queue
 import signal
@@ -41,8 +42,25 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
+_started: list[subprocess.Popen[str]] = []
+"""every :class:`Proc`'s process, killed at exit if still running (see ``_kill_leftovers``)."""
+
+
+@atexit.register
+def _kill_leftovers() -> None:
+    """A test that fails before its ``stop()`` must not leave a program running after the test
+    session: an ``autopilot run`` that keeps retrying a pty's path opens the pty that a later
+    run gets under the same number, and takes its bytes."""
+    for p in _started:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
 class Proc:
-    """A child process whose output lines (stdout and stderr merged) are read into a queue."""
+    """A child process whose output lines (stdout and stderr merged) are read into a queue.
+
+    Killed when the test process exits if nobody stopped it."""
 
     def __init__(self, args: Sequence[str], *, cwd: Path = REPO, stdin: bool = False) -> None:
         self.args = list(args)
@@ -55,6 +73,7 @@ class Proc:
             bufsize=1,
             cwd=cwd,
         )
+        _started.append(self.p)
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)

@@ -212,3 +212,24 @@ def test_a_scenario_whose_sitl_falls_silent_ends_with_a_message_not_a_traceback(
     assert "Traceback" not in text
     assert "paper-reference did not complete" in text and "of 60 s flown" in text
     assert '"completed": false' in out
+
+
+def test_a_program_a_failed_test_left_running_is_killed_when_the_tests_exit() -> None:
+    """tests.helpers.Proc kills at exit what nobody stopped: a stale `autopilot run` retrying a
+    pty's path would otherwise open the pty a later test gets under the same number."""
+    import os
+    import subprocess
+
+    script = (
+        "import sys\n"
+        "from tests.helpers import Proc\n"
+        "p = Proc([sys.executable, '-c', 'import time; print(\"up\", flush=True); time.sleep(120)'])\n"
+        "p.wait_for('up', 30.0)\n"
+        "print(p.p.pid, flush=True)\n"  # and exit without p.stop()
+    )
+    repo = Path(__file__).parent.parent
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, cwd=repo)
+    assert out.returncode == 0, out.stderr
+    child = int(out.stdout.split()[-1])
+    with pytest.raises(ProcessLookupError):
+        os.kill(child, 0)
