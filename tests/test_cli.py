@@ -233,3 +233,25 @@ def test_a_program_a_failed_test_left_running_is_killed_when_the_tests_exit() ->
     child = int(out.stdout.split()[-1])
     with pytest.raises(ProcessLookupError):
         os.kill(child, 0)
+
+
+def test_a_test_that_fails_kills_the_programs_it_started(tmp_path: Path) -> None:
+    """tests/conftest.py: a test failing before its ``stop()`` leaves no program running for the
+    tests after it (run here as an inner pytest session with the hook loaded)."""
+    import subprocess
+
+    inner = tmp_path / "test_inner.py"
+    inner.write_text(
+        "import sys\n"
+        "from tests.helpers import Proc, _started\n\n"
+        "def test_fails_with_a_program_running():\n"
+        "    p = Proc([sys.executable, '-c', 'import time; print(\"up\", flush=True); time.sleep(120)'])\n"
+        "    p.wait_for('up', 30.0)\n"
+        "    assert False, 'on purpose'\n\n"
+        "def test_that_program_is_gone():\n"
+        "    assert _started and _started[-1].poll() is not None\n"
+    )
+    repo = Path(__file__).parent.parent
+    cmd = [sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", "-p", "tests.conftest"]
+    out = subprocess.run([*cmd, str(inner)], capture_output=True, text=True, timeout=120, cwd=repo)
+    assert "1 failed, 1 passed" in out.stdout, out.stdout + out.stderr
