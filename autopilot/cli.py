@@ -486,7 +486,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         f" items reached {v.reached()}"
     )
     _print_table(v.recorder.result())
-    return 0 if _completed(v, scenario) else 1
+    return _exit_status("sim", v, scenario)
 
 
 def _completed(v: Any, scenario: Any) -> bool:
@@ -494,6 +494,19 @@ def _completed(v: Any, scenario: Any) -> bool:
     return bool(
         v.mission_finished or (scenario is not None and v.mission_time_s >= scenario.duration_s - 1e-6)
     )
+
+
+def _exit_status(command: str, v: Any, scenario: Any) -> int:
+    """0 for a flight that completed; else 1, saying on stderr how much of it was flown."""
+    if _completed(v, scenario):
+        return 0
+    what = (
+        f"{scenario.name} did not complete: {v.mission_time_s:.1f} of {scenario.duration_s:g} s flown"
+        if scenario is not None
+        else f"the mission did not finish: items reached {v.reached()}"
+    )
+    print(f"autopilot {command}: {what} (the log above says why the flight ended)", file=sys.stderr)
+    return 1
 
 
 class _Progress:
@@ -611,14 +624,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
             f"{out['sim_s']:.1f} s simulated in {out['wall_s']:.2f} s ({out['realtime_factor']}x real time)"
         )
         _print_table(axes)
-    if not out["completed"]:
-        print(
-            f"autopilot scenario: {scenario.name} did not complete: {v.mission_time_s:.1f} of "
-            f"{scenario.duration_s:g} s flown (the log above says why the flight ended)",
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+    return _exit_status("scenario", v, scenario)
 
 
 def _plot(path: str, trace: Any, title: str) -> None:

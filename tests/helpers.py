@@ -11,7 +11,8 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -146,3 +147,24 @@ class Proc:
     def _finish(self, rc: int) -> int:
         self._reader.join(timeout=5.0)
         return rc
+
+
+_HOLD_PORT = """
+import sys, serial
+port = serial.Serial(sys.argv[1], 115200, exclusive=True)
+print("held", flush=True)
+sys.stdin.read()
+"""
+
+
+@contextmanager
+def port_held(path: str) -> Iterator[subprocess.Popen[str]]:
+    """Another program holding the serial port at ``path`` (pyserial, exclusive) while inside."""
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD_PORT, path], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        yield holder
+    finally:
+        holder.communicate("", timeout=10.0)  # EOF on its stdin: it exits, the lock goes

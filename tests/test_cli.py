@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 
-from tests.helpers import run_cli
+from firmware_bridge.transport import open_pty_pair
+from tests.helpers import Proc, port_held, run_cli
 
 
 def test_help_lists_the_commands() -> None:
@@ -61,47 +66,25 @@ def test_bad_mission_file(tmp_path: Path) -> None:
 
 def test_run_waits_for_a_missing_device(tmp_path: Path) -> None:
     """A device that is not there (yet: a USB adapter enumerating late) is waited for, not fatal."""
-    from tests.helpers import Proc
-
     args = ["run", "--config", "configs/leonard.yaml", "--link", "serial:/dev/does-not-exist:115200"]
     proc = Proc([sys.executable, "-m", "autopilot.cli", *args, "--state-dir", str(tmp_path), "--no-tlog"])
-    try:
-        proc.wait_for("firmware link serial:/dev/does-not-exist:115200 not available", 30.0)
-        assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
-    finally:
-        if proc.alive():
-            proc.p.kill()
-            proc.p.wait()
+    proc.wait_for("firmware link serial:/dev/does-not-exist:115200 not available", 30.0)
+    assert proc.stop() == 0, proc.output()  # SIGTERM: exit 0
 
 
 def test_run_waits_for_a_port_another_program_holds(tmp_path: Path) -> None:
     """A second topside (a manual `autopilot run` beside the service) does not share the link:
     it says who holds the port and waits for it, as for a missing device."""
-    import subprocess
-
-    from firmware_bridge.transport import open_pty_pair
-    from tests.helpers import Proc
-    from tests.test_transport import HOLD_PORT
-
     master, slave = open_pty_pair()
-    holder = subprocess.Popen(
-        [sys.executable, "-c", HOLD_PORT, slave], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
-    )
-    proc: Proc | None = None
     try:
-        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
-        args = ["run", "--config", "configs/leonard.yaml", "--link", f"serial:{slave}:115200"]
-        proc = Proc([sys.executable, "-m", "autopilot.cli", *args, "--state-dir", str(tmp_path), "--no-tlog"])
-        line = proc.wait_for("is in use by another process", 30.0)
-        assert f"PID {holder.pid} python" in line and "retrying" in line
-        assert proc.stop() == 0, proc.output()
+        with port_held(slave) as holder:
+            args = ["run", "--config", "configs/leonard.yaml", "--link", f"serial:{slave}:115200"]
+            args += ["--state-dir", str(tmp_path), "--no-tlog"]
+            proc = Proc([sys.executable, "-m", "autopilot.cli", *args])
+            line = proc.wait_for("is in use by another process", 30.0)
+            assert f"PID {holder.pid} python" in line and "retrying" in line
+            assert proc.stop() == 0, proc.output()
     finally:
-        if proc is not None and proc.alive():
-            proc.p.kill()  # a failed assertion must not leave it retrying the path of a reused pty
-            proc.p.wait()
-        holder.communicate("", timeout=10.0)
-        import os
-
         os.close(master)
 
 
@@ -112,8 +95,6 @@ def test_sim_flies_a_mission_file_in_lockstep() -> None:
 
 
 def test_firmware_link_recorded_on_request(tmp_path: Path) -> None:
-    import os
-
     os.environ["MAVLINK20"] = "1"
     from pymavlink import mavutil
 
@@ -155,16 +136,34 @@ def test_bad_gcs_url_is_refused(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
 
 
-def test_a_scenario_whose_sitl_falls_silent_ends_with_a_message_not_a_traceback() -> None:
+@pytest.mark.parametrize(
+    ("args", "told", "stdout"),
+    [
+        (
+            ("scenario", "paper-reference", "--json", "-"),
+            "autopilot scenario: paper-reference did not complete: ",
+            '"completed": false',
+        ),
+        (
+            ("sim", "--speed", "max", "--quiet"),
+            "autopilot sim: paper-reference did not complete: ",
+            "RMSE",
+        ),
+        (
+            ("sim", "--mission", "configs/missions/five_items.txt", "--speed", "max", "--quiet"),
+            "autopilot sim: the mission did not finish: items reached [",
+            "RMSE",
+        ),
+    ],
+    ids=["scenario", "sim", "sim-mission-file"],
+)
+def test_a_flight_whose_sitl_falls_silent_ends_with_a_message_not_a_traceback(
+    args: tuple[str, ...], told: str, stdout: str
+) -> None:
     """The SITL stopped (SIGSTOP) once samples flow: the topside reports the link lost, and
-    `autopilot scenario` exits 1 saying how much of the scenario was flown, with no traceback."""
-    import os
-    import signal
-    import subprocess
-    import threading
-
+    `autopilot scenario` / `sim` exit 1 saying how much was flown, with no traceback."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "autopilot.cli", "scenario", "paper-reference", "--json", "-"],
+        [sys.executable, "-m", "autopilot.cli", *args],
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -210,16 +209,14 @@ def test_a_scenario_whose_sitl_falls_silent_ends_with_a_message_not_a_traceback(
     text = "".join(err)
     assert proc.returncode == 1, text
     assert "Traceback" not in text
-    assert "paper-reference did not complete" in text and "of 60 s flown" in text
-    assert '"completed": false' in out
+    assert told in text and "(the log above says why the flight ended)" in text
+    assert ("of 60 s flown" in text) == ("paper-reference" in told)
+    assert stdout in out
 
 
 def test_a_program_a_failed_test_left_running_is_killed_when_the_tests_exit() -> None:
     """tests.helpers.Proc kills at exit what nobody stopped: a stale `autopilot run` retrying a
     pty's path would otherwise open the pty a later test gets under the same number."""
-    import os
-    import subprocess
-
     script = (
         "import sys\n"
         "from tests.helpers import Proc\n"
@@ -238,8 +235,6 @@ def test_a_program_a_failed_test_left_running_is_killed_when_the_tests_exit() ->
 def test_a_test_that_fails_kills_the_programs_it_started(tmp_path: Path) -> None:
     """tests/conftest.py: a test failing before its ``stop()`` leaves no program running for the
     tests after it (run here as an inner pytest session with the hook loaded)."""
-    import subprocess
-
     inner = tmp_path / "test_inner.py"
     inner.write_text(
         "import sys\n"

@@ -17,6 +17,7 @@ from firmware_bridge.connection import ConnectionSpec, parse_connection
 from firmware_bridge.link import FirmwareLink, TopsideLink
 from firmware_bridge.messages import ImuSample, PressureSample, ThrusterCommand, TopsideHeartbeat
 from firmware_bridge.transport import ByteStream, open_pty_pair, open_stream, stream_from_fd
+from tests.helpers import port_held
 from tests.test_link_codec import sample_bytes
 
 TIMEOUT_S = 5.0
@@ -258,38 +259,18 @@ async def test_bytes_for_a_busy_reader_wait_in_order_and_a_full_backlog_pauses_r
         await stream.close()
 
 
-HOLD_PORT = """
-import sys, serial
-port = serial.Serial(sys.argv[1], 115200, exclusive=True)
-print("held", flush=True)
-sys.stdin.read()
-"""
-
-
 async def test_a_serial_port_another_process_holds_is_refused_naming_it() -> None:
     """Two topsides on one link would both command the thrusters: the port is opened with an
     exclusive lock, and a second opener is told who holds it; once it is free it opens."""
-    import subprocess
-    import sys
-
     master, slave_path = open_pty_pair()
     top = await stream_from_fd(master)
-    holder = subprocess.Popen(
-        [sys.executable, "-c", HOLD_PORT, slave_path],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+    with port_held(slave_path) as holder:
         with pytest.raises(ConnectionError) as refused:
             await open_stream(f"serial:{slave_path}")
         assert f"serial port {slave_path} is in use by another process (PID {holder.pid} python" in str(
             refused.value
         )
         assert "only one program may drive the link" in str(refused.value)
-    finally:
-        holder.communicate("", timeout=TIMEOUT_S)  # EOF on its stdin: it exits, the lock goes
     fw = await open_stream(f"serial:{slave_path}")
     await fw.close()
     await top.close()
