@@ -31,14 +31,14 @@ nothing to redistribute and f is the plain scaling. With every axis on one level
 of a square block leave no freedom once a thruster saturates, and this is the uniform scaling
 above.
 
-A degraded layout (a dead or weak thruster, ``health_scaled``) may leave fewer than 6
-independent axes. With ``allow_lost_axes`` the allocator then serves the axes that
-``controllable_axes`` keeps, taken greedily in priority order (level 0 before level 1; z, yaw,
-x, y, roll, pitch within a level), with the pseudo-inverse of those rows of T alone; the other
-axes are *lost*: their demand is dropped (reported ``saturated`` whenever it is not zero) and
-they get whatever the kept axes' thrust happens to give them. On Leonard without a vertical
-thruster, z and roll are kept and pitch is lost (the two vertical thrusters left cannot pitch
-without heaving).
+A degraded layout (a dead or weak thruster, ``health_scaled``), or a reduced frame that never
+drove them all (SimpleROV-3/4/5: ``frame_axes``), may leave fewer than 6 independent axes. With
+``allow_lost_axes`` the allocator then serves the axes that ``controllable_axes`` keeps, taken
+greedily in priority order (level 0 before level 1; z, yaw, x, y, roll, pitch within a level),
+with the pseudo-inverse of those rows of T alone; the other axes are *lost*: their demand is
+dropped (reported ``saturated`` whenever it is not zero) and they get whatever the kept axes'
+thrust happens to give them. On Leonard without a vertical thruster, z and roll are kept and
+pitch is lost (the two vertical thrusters left cannot pitch without heaving).
 """
 
 from __future__ import annotations
@@ -113,6 +113,13 @@ def controllable_axes(T: np.ndarray, priority: tuple[int, ...] | None = None) ->
         if int(np.linalg.matrix_rank(T[trial, :], tol=_RANK_TOL * scale)) == len(trial):
             kept.append(i)
     return tuple(i in kept for i in range(6))
+
+
+def frame_axes(thrusters: ThrusterConfig, low_priority: Sequence[str]) -> tuple[bool, ...]:
+    """The axes a healthy layout drives, as the allocator keeps them with the vehicle file's
+    ``low_priority`` axes on level 1: all six, or fewer on a reduced frame (SimpleROV-3/4/5)."""
+    levels = tuple(int(a in low_priority) for a in AXIS_NAMES)
+    return controllable_axes(thrusters.effectiveness_matrix(), levels)
 
 
 class Allocator:
@@ -412,7 +419,8 @@ def decoupled_blocks(T_pinv: np.ndarray, tol: float = 1e-9) -> list[tuple[tuple[
 
 def axis_authority(thrusters: ThrusterConfig, axis: int) -> float:
     """The largest pure force (N) or torque (N·m) along body ``axis`` (0..5, η order) that
-    f = T⁺τ delivers within the thrust limits, in the weaker of the two directions.
+    f = T⁺τ delivers within the thrust limits, in the weaker of the two directions (0 for an
+    axis a reduced frame does not drive).
 
     This is what the allocator can give one axis alone: with c = T⁺ e_axis, the scale s at which
     the first thruster reaches its forward or reverse limit (in either direction of τ).
@@ -431,7 +439,7 @@ def axis_authority(thrusters: ThrusterConfig, axis: int) -> float:
         up = f_max / ci if ci > 0 else f_min / ci
         down = -f_min / ci if ci > 0 else -f_max / ci
         best = min(best, up, down)
-    return best
+    return best if math.isfinite(best) else 0.0  # an axis no thruster drives (a reduced frame)
 
 
 def load_share(thrusters: ThrusterConfig, tau: np.ndarray | Sequence[float]) -> float:
@@ -458,4 +466,19 @@ def _pinv_and_limits(thrusters: ThrusterConfig) -> tuple[np.ndarray, list[tuple[
         )
         for t in thrusters.layout
     ]
-    return T.T @ np.linalg.inv(T @ T.T), limits
+    return layout_pinv(T), limits
+
+
+def layout_pinv(T: np.ndarray) -> np.ndarray:
+    """T⁺ = Tᵀ(T Tᵀ)⁻¹ (N×6) of a healthy layout; on a reduced frame, over the rows it drives
+    (``controllable_axes``, default priority), with zero columns for its passive axes, as the
+    allocator builds it."""
+    T = np.asarray(T, dtype=float)
+    driven = controllable_axes(T, DEFAULT_PRIORITY)
+    if all(driven):
+        return T.T @ np.linalg.inv(T @ T.T)
+    kept = [i for i in range(6) if driven[i]]
+    pinv = np.zeros((T.shape[1], 6))
+    T_k = T[kept, :]
+    pinv[:, kept] = T_k.T @ np.linalg.inv(T_k @ T_k.T)
+    return pinv

@@ -553,15 +553,31 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
         time_constant_s=r.number("time_constant_s", 0.1, lo=0.0, hi=5.0),
         layout=tuple(layout),
     )
-    T = cfg.effectiveness_matrix()
-    rank = int(np.linalg.matrix_rank(T, tol=1e-6))
-    if rank < 6:
-        raise ConfigError(
-            r.path,
-            key,
-            f"a thruster layout that acts on all 6 DOF (the 6×{cfg.count} matrix has rank {rank})",
-        )
     return cfg
+
+
+FRAME_NEEDS: tuple[str, ...] = ("z", "yaw")
+"""Axes every frame must drive: depth and heading are what the autopilot holds without a
+position fix. The others may be passive, as on ArduSub's SimpleROV-3/4/5 frames (roll and pitch
+righted by the centre of gravity below the centre of buoyancy, no sway thruster)."""
+
+
+def _check_frame(path: str, thrusters: ThrusterConfig, low_priority: tuple[str, ...]) -> None:
+    """A layout that cannot drive every axis is a reduced frame; it must still drive z and yaw,
+    as the allocator keeps them (``autopilot.allocation.frame_axes``)."""
+    from autopilot.allocation import frame_axes  # allocation imports this module
+
+    driven = frame_axes(thrusters, low_priority)
+    missing = [a for a, d in zip(AXES, driven, strict=True) if a in FRAME_NEEDS and not d]
+    if missing:
+        rank = int(np.linalg.matrix_rank(thrusters.effectiveness_matrix(), tol=1e-6))
+        names = " ".join(a for a, d in zip(AXES, driven, strict=True) if d) or "none"
+        raise ConfigError(
+            path,
+            "thrusters.layout",
+            f"a thruster layout that drives depth (z) and yaw independently; this one drives"
+            f" {names} (the 6×{thrusters.count} matrix has rank {rank}), not {' '.join(missing)}",
+        )
 
 
 def _plant(r: _Reader, thrusters: ThrusterConfig) -> PlantConfig:
@@ -781,6 +797,7 @@ def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
         smc=_per_axis(r, "smc", _smc),
         ardusub=_ardusub(r, thrusters),
     )
+    _check_frame(r.path, thrusters, cfg.low_priority_axes)
     missing = [a for a in ("z", "yaw") if a not in cfg.rac]
     if missing:
         raise ConfigError(

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.allocation import Allocator, health_scaled
+from autopilot.allocation import Allocator, frame_axes, health_scaled
 from autopilot.config import AXES, VehicleConfig
 from autopilot.control import make_controller
 from autopilot.estimation import Estimator, StateEstimate
@@ -63,6 +63,9 @@ class ControlCore:
         self.curve = ThrustCurve(thr.curve, thr.pwm)
         n = thr.count
         self.T = thr.effectiveness_matrix()
+        self.frame_axes: tuple[bool, ...] = frame_axes(thr, ap.low_priority_axes)
+        """the axes the healthy layout drives (all 6, or fewer on a reduced frame such as a
+        SimpleROV-3: the others are passive, their demand dropped by the allocator)."""
         self.health = np.ones(n)
         """per thruster, 0 (dead) … 1 (nominal): what the allocator believes each delivers."""
         self._f_limits_n = (np.full(n, self.curve.f_min_n), np.full(n, self.curve.f_max_n))
@@ -128,7 +131,8 @@ class ControlCore:
 
     def set_thruster_health(self, health: Sequence[float]) -> tuple[str, ...]:
         """Rebuild the allocation over the thrusters weighted by ``health`` (0 dead … 1 nominal,
-        one per thruster; non-finite counts as 0) and return the axes lost (empty: all 6 held).
+        one per thruster; non-finite counts as 0) and return the axes lost (empty: every axis
+        the frame drives is held; a reduced frame's passive axes are not counted lost).
 
         Raises ValueError, changing nothing, for the wrong number of values.
         """
@@ -138,7 +142,13 @@ class ControlCore:
         h = np.clip(np.where(np.isfinite(h), h, 0.0), 0.0, 1.0)
         self.health = h
         self.allocator = self._build_allocator(*self._f_limits_n)
-        return self.allocator.lost_axes
+        passive = self.passive_axes
+        return tuple(a for a in self.allocator.lost_axes if a not in passive)
+
+    @property
+    def passive_axes(self) -> tuple[str, ...]:
+        """Axes the frame itself does not drive (empty on a fully actuated layout)."""
+        return tuple(a for a, d in zip(AXES, self.frame_axes, strict=True) if not d)
 
     def _build_allocator(self, f_min_n: np.ndarray, f_max_n: np.ndarray) -> Allocator:
         """The allocator for per-thruster thrust limits (N) and health; the one place it is
@@ -150,7 +160,8 @@ class ControlCore:
             f_min_n,
             f_max_n,
             priority=tuple(int(a in low) for a in AXES),
-            allow_lost_axes=bool(np.any(self.health < 1.0)),  # a healthy layout must be full rank
+            # a healthy full layout must be full rank; a reduced frame drives what it can
+            allow_lost_axes=bool(np.any(self.health < 1.0)) or not all(self.frame_axes),
         )
 
     # -- the step ----------------------------------------------------------------------------

@@ -77,10 +77,13 @@ def startup_line(
     state_dir: Path,
     log_dir: Path | None,
     signing: bool,
+    passive_axes: Sequence[str] = (),
 ) -> str:
+    """``passive_axes``: what a reduced frame does not drive (said, so nobody expects it held)."""
     logs = str(log_dir) if log_dir is not None else "off"
+    frame = f", frame without {' '.join(passive_axes)} (passive)" if passive_axes else ""
     return (
-        f"autopilot {version} starting: vehicle {vehicle_path} ({vehicle_name}, {controller}), "
+        f"autopilot {version} starting: vehicle {vehicle_path} ({vehicle_name}, {controller}){frame}, "
         f"firmware {firmware_link}, GCS {' '.join(gcs_links)}, state {state_dir}, logs {logs}, "
         f"signing {'on' if signing else 'off'}"
     )
@@ -96,7 +99,10 @@ def log_startup(
     signing: bool,
 ) -> None:
     """The start-up line of ``autopilot run`` (INFO); ``log_dir`` None: no .tlog."""
+    from autopilot.allocation import AXIS_NAMES, frame_axes
     from autopilot.gcs.commands import package_version
+
+    driven = frame_axes(config.thrusters, config.autopilot.low_priority_axes)
 
     log.info(
         "%s",
@@ -110,5 +116,6 @@ def log_startup(
             state_dir=state_dir,
             log_dir=log_dir,
             signing=signing,
+            passive_axes=tuple(a for a, d in zip(AXIS_NAMES, driven, strict=True) if not d),
         ),
     )

@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.allocation import axis_authority
+from autopilot.allocation import axis_authority, frame_axes
 from autopilot.campaign import (
     ATTITUDE_AXES,
     NOMINAL,
@@ -1063,6 +1063,17 @@ def cli(args: Any) -> int:
     if args.controller not in SPACES:
         print(f"autopilot: error: --controller: no search space for {args.controller}", file=sys.stderr)
         return 2
+    axes = AXIS_SETS[args.axes]
+    driven = frame_axes(config.thrusters, config.autopilot.low_priority_axes)
+    passive = [a for a in axes if not driven[AXES.index(a)]]
+    if passive:
+        drives = " ".join(a for a, d in zip(AXES, driven, strict=True) if d)
+        print(
+            f"autopilot: error: --axes {args.axes}: {config.path} is a reduced frame whose thrusters"
+            f" drive {drives}, not {' '.join(passive)}: nothing to tune there",
+            file=sys.stderr,
+        )
+        return 2
     out = Path(args.out)
     try:
         ensure_dir("--out", out)
@@ -1070,7 +1081,6 @@ def cli(args: Any) -> int:
         print(f"autopilot: error: {exc}", file=sys.stderr)
         return 2
     storage = args.storage or f"sqlite:///{(out / 'optuna.sqlite3').resolve()}"
-    axes = AXIS_SETS[args.axes]
     # the last record of an attitude search, whose depth and yaw reference the next one keeps
     prev_path = (
         out

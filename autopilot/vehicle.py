@@ -130,7 +130,8 @@ class Vehicle:
         self.notices: list[tuple[str, int]] = []
         """(text ≤ 50 characters, MAV_SEVERITY) for the ground station's STATUSTEXT."""
         self.lost_axes: tuple[str, ...] = ()
-        """axes the thrusters can no longer drive independently (MOT_n_HEALTH), empty: all 6."""
+        """axes the thrusters can no longer drive independently (MOT_n_HEALTH), empty: every
+        axis the frame drives (``core.passive_axes`` are never driven, so never lost)."""
 
     # -- firmware input --------------------------------------------------------------------
 
@@ -248,9 +249,14 @@ class Vehicle:
             elif degraded:
                 self._notice(f"No axis lost ({what})", SEVERITY_WARNING)
             else:
-                self._notice("Thrusters healthy: all 6 axes", SEVERITY_INFO)
+                self._notice(f"Thrusters healthy: {self.frame_text()}", SEVERITY_INFO)
         self.lost_axes = lost
         return lost
+
+    def frame_text(self) -> str:
+        """What the healthy frame drives: "all 6 axes", or the axes of a reduced frame."""
+        driven = [a for a, d in zip(AXES, self.core.frame_axes, strict=True) if d]
+        return "all 6 axes" if len(driven) == 6 else f"axes {' '.join(driven)}"
 
     def _notice(self, text: str, severity: int) -> None:
         self.notices.append((text[:50], severity))

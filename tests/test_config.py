@@ -57,8 +57,18 @@ def test_singular_thruster_matrix(tmp_path: Path) -> None:
         for t in d["thrusters"]["layout"]:
             t["direction"] = [0, 0, 1]
 
-    err = _expect(_write(tmp_path, all_vertical), "thrusters.layout", "rank")
-    assert "6 DOF" in err.expected
+    err = _expect(_write(tmp_path, all_vertical), "thrusters.layout", "rank 3")
+    assert "drives depth (z) and yaw" in err.expected and "drives z roll pitch" in err.expected
+    assert err.expected.endswith("not yaw")
+
+
+def test_a_frame_without_depth_names_depth(tmp_path: Path) -> None:
+    def all_horizontal(d: dict) -> None:
+        for t in d["thrusters"]["layout"][2:5]:
+            t["direction"] = [1, 0, 0]
+
+    err = _expect(_write(tmp_path, all_horizontal), "thrusters.layout", "not z")
+    assert "drives x y yaw" in err.expected
 
 
 def test_non_unit_direction(tmp_path: Path) -> None:

@@ -107,6 +107,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from autopilot.allocation import layout_pinv
 from autopilot.config import AXES, ArdusubAxisParams, ThrusterConfig
 from autopilot.control.base import N_AXES, PerAxisController, as_flags, as_floats, check_params
 
@@ -213,8 +214,7 @@ def pure_axis_authority(
     """Largest F such that ±F along ``axis`` alone is delivered by f = T⁺ (F e_axis) within
     f_min ≤ f ≤ f_max: the allocator's minimum-norm solution (autopilot.allocation), so the
     number is what this autopilot can actually command. 0 if the axis is not actuated."""
-    T = np.asarray(T, dtype=float)
-    c = (T.T @ np.linalg.inv(T @ T.T))[:, axis].tolist()
+    c = layout_pinv(T)[:, axis].tolist()
     reach = [math.inf, math.inf]  # +F, −F
     for ci, lo, hi in zip(c, f_min_n, f_max_n, strict=True):
         if abs(ci) < 1e-12:
