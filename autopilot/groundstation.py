@@ -46,7 +46,7 @@ from autopilot.gcs.mission_protocol import MissionAccepted, MissionCleared, Miss
 from autopilot.gcs.modes import MavResult, Mode, VehicleFacts, forced_mode, request_mode
 from autopilot.gcs.param_protocol import ParamServer
 from autopilot.gcs.params import ParamStore, param_group
-from autopilot.gcs.pilot import PilotParams, pilot_input_timed_out
+from autopilot.gcs.pilot import PilotParams, RcOverride, pilot_input_timed_out
 from autopilot.gcs.statefiles import StateReport
 from autopilot.gcs.telemetry import TelemetryScheduler, TelemetrySnapshot
 from autopilot.guidance import Setpoint
@@ -181,6 +181,8 @@ class GroundStation:
         """commands written to the firmware: one per :meth:`after_step`."""
         self.gcs_last_s: float | None = None
         self.pilot_last_s: float | None = None
+        self.rc_override = RcOverride()
+        """channels held by RC_CHANNELS_OVERRIDE (scripts written for ArduSub pilot this way)."""
         self._now_s = 0.0
         self._outbox: list[Send] = []
         self._pilot_armed_s: float | None = None
@@ -250,6 +252,17 @@ class GroundStation:
                     self._button(action)
                 out += self._heartbeat_if_changed(before)
             return out + self._drain()
+        if kind == "RC_CHANNELS_OVERRIDE":
+            if msg.target_system in (0, self.system_id):
+                self.rc_override.update(msg)
+                # pilot input as MANUAL_CONTROL is, for the sticks and the failsafe (ArduSub)
+                self.pilot_last_s = now_s
+                self._pilot_armed_s = now_s if self.vehicle.armed else None
+                if self.rc_override.active:
+                    self.vehicle.set_pilot_input(*self.rc_override.sticks(), full_gain=True)
+                else:
+                    self.vehicle.clear_pilot_input()  # every stick channel released
+            return out + self._drain()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             return self._guided_local(msg, peer)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
@@ -288,6 +301,7 @@ class GroundStation:
             self.pilot_last_s, now_s, self.vehicle.pilot_params.timeout_s
         ):
             self.pilot_last_s = None
+            self.rc_override.clear()  # overrides expire with the sticks (ArduPilot RC_OVERRIDE_TIME)
             self.vehicle.clear_pilot_input()
         out += self.telemetry.poll(now_s, self.snapshot())
         out += self._home_stream(now_s)

@@ -217,8 +217,16 @@ class Vehicle:
     def set_speed(self, speed_m_s: float | None) -> None:
         self._speed_m_s = speed_m_s
 
-    def set_pilot_input(self, x: float, y: float, z: float, r: float) -> None:
-        self._pilot = pilot_demand(x, y, z, r, self.mode, self.pilot_params)
+    def set_pilot_input(self, x: float, y: float, z: float, r: float, *, full_gain: bool = False) -> None:
+        """Sticks in MANUAL_CONTROL units; ``full_gain``: not scaled by the pilot gain (an RC
+        channel override, which ArduSub applies as it comes)."""
+        params = replace(self.pilot_params, gain=1.0) if full_gain else self.pilot_params
+        self._pilot = pilot_demand(x, y, z, r, self.mode, params)
+
+    @property
+    def pilot(self) -> PilotDemand:
+        """The pilot demand flown at the next step."""
+        return self._pilot
 
     def clear_pilot_input(self) -> None:
         self._pilot = neutral_demand(self.mode)

@@ -65,6 +65,7 @@ def stranger_writes(st: Station, *, arm: bool) -> None:
     st.mav.mission_clear_all_send(VEHICLE_SYSTEM, VEHICLE_COMPONENT, mav.MAV_MISSION_TYPE_MISSION)
     st.mission_count_send(0)
     st.mav.manual_control_send(VEHICLE_SYSTEM, 1000, 0, 1000, 0, 0)
+    st.mav.rc_channels_override_send(VEHICLE_SYSTEM, 1, 1500, 1500, 1900, 1500, 1900, 1500, 0, 0)
 
 
 def summary(sim: SimService) -> dict[str, int]:

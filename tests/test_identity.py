@@ -76,6 +76,9 @@ def test_reads_are_open_and_streams_are_told_once_per_period() -> None:
     told = [gate.admit(sticks, STRANGER, False, t / 10)[1] for t in range(100)]  # 10 Hz for 10 s
     assert sum(len(t) for t in told) == 2  # one STATUSTEXT every 5 s, not 100
     assert gate.refused["MANUAL_CONTROL"] == 100
+    rc = mav.MAVLink_rc_channels_override_message(1, 1, 1500, 1500, 1900, 1500, 1900, 1500, 0, 0)
+    told = [gate.admit(rc, STRANGER, False, 20.0 + t / 10)[1] for t in range(100)]
+    assert sum(len(t) for t in told) == 2 and gate.refused["RC_CHANNELS_OVERRIDE"] == 100
 
 
 def test_with_signing_only_authenticated_writes_and_heartbeats_count() -> None:

@@ -1,4 +1,5 @@
-"""Joystick as ArduSub flies it: MANUAL_CONTROL with QGC's Sub scaling and the buttons bitmask.
+"""Joystick as ArduSub flies it: MANUAL_CONTROL with QGC's Sub scaling and the buttons bitmask,
+and RC_CHANNELS_OVERRIDE on ArduSub's channels (what pymavlink scripts for ArduSub send).
 
 Over real UDP against `autopilot sim --serve` with ArduSub's default button map (BTN6 arm,
 BTN4 disarm, BTN2 depth hold, BTN5 shift, BTN11/12 gain up/down), plus sans-IO checks of
@@ -72,6 +73,39 @@ def test_a_button_changes_mode_and_z_500_holds_depth(vehicle: Station) -> None:
         settled = held[len(held) // 2 :]
         assert held[-1] > 0.05  # it went down
         assert max(settled) - min(settled) < 0.03  # and holds (measured ≈ 0.01 m)
+    finally:
+        press(st, 4)
+        st.wait_for("HEARTBEAT", lambda m: not m.base_mode & ARMED)
+
+
+def fly_rc_throttle(st: Station, pwm_us: int, vehicle_s: float) -> list[float]:
+    """As :func:`fly_stick`, with the throttle on RC channel 3 (RC_CHANNELS_OVERRIDE, as scripts
+    written for ArduSub pilot it; 0 releases it); the other channels left alone (UINT16_MAX)."""
+    depths: list[float] = []
+    t0_ms = None
+    keep = 0xFFFF
+    while True:
+        st.mav.rc_channels_override_send(VEHICLE_SYSTEM, 1, keep, keep, pwm_us, keep, keep, keep, keep, keep)
+        m = st.wait_for("LOCAL_POSITION_NED")
+        t0_ms = m.time_boot_ms if t0_ms is None else t0_ms
+        depths.append(m.z)
+        if m.time_boot_ms - t0_ms >= vehicle_s * 1000.0:
+            return depths
+
+
+def test_an_rc_override_throttle_moves_the_depth_target_and_its_release_holds(vehicle: Station) -> None:
+    st = vehicle
+    press(st, 6)
+    st.wait_for("HEARTBEAT", lambda m: m.base_mode & ARMED)
+    try:
+        press(st, 2)  # depth hold
+        st.wait_for("HEARTBEAT", lambda m: m.custom_mode == DEPTH_HOLD)
+        start = fly_rc_throttle(st, 1500, 2.0)[-1]
+        down = fly_rc_throttle(st, 1100, 10.0)  # full down stick: PILOT_SPEED_Z (0.25 m/s)
+        held = fly_rc_throttle(st, 0, 20.0)  # released: hold the depth reached
+        settled = held[len(held) // 2 :]
+        assert down[-1] - start > 2.0  # it went down (measured 2.7-3.0 m)
+        assert max(settled) - min(settled) < 0.015  # and holds (measured 5-9 mm)
     finally:
         press(st, 4)
         st.wait_for("HEARTBEAT", lambda m: not m.base_mode & ARMED)

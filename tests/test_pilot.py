@@ -1,4 +1,5 @@
-"""Pilot input: MANUAL_CONTROL → demand per mode, clamping, unused axes, the input timeout."""
+"""Pilot input: MANUAL_CONTROL (and RC_CHANNELS_OVERRIDE) → demand per mode, clamping, unused
+axes, the input timeout."""
 
 from __future__ import annotations
 
@@ -9,18 +10,21 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.config import load_vehicle
 from autopilot.gcs.modes import HELD_AXES, Mode
 from autopilot.gcs.pilot import (
     UNUSED,
     ZERO_WRENCH,
     PilotDemand,
     PilotParams,
+    RcOverride,
     current_demand,
     neutral_demand,
     pilot_demand,
     pilot_demand_from_msg,
     pilot_input_timed_out,
 )
+from autopilot.vehicle import Vehicle
 
 P = PilotParams(gain=0.5, speed_z_m_s=0.4, yaw_rate_max_rad_s=0.4, z_dead_zone=100, timeout_s=1.0)
 
@@ -152,3 +156,35 @@ def test_current_demand_times_out_to_neutral_in_the_current_mode() -> None:
     stale = current_demand(sticks, 10.0, 12.0, Mode.DEPTH_HOLD, P)
     assert stale.wrench == ZERO_WRENCH and stale.hold_depth and stale.climb_rate_m_s == 0.0
     assert current_demand(None, None, 0.0, Mode.MANUAL, P) == neutral_demand(Mode.MANUAL)
+
+
+def rc(*chans: int) -> mavlink.MAVLink_rc_channels_override_message:
+    """RC_CHANNELS_OVERRIDE for system 1 with channels 1.. as given (the rest UINT16_MAX: ignore)."""
+    raw = [*chans, *([0xFFFF] * (8 - len(chans)))]
+    return mavlink.MAVLink_rc_channels_override_message(1, 1, *raw)
+
+
+def test_rc_override_channels_are_ardusubs_and_ignore_keeps_release_frees() -> None:
+    o = RcOverride()
+    assert not o.active and o.sticks() == (0.0, 0.0, 500.0, 0.0)
+    # ch1 pitch, ch2 roll (not used), ch3 throttle, ch4 yaw, ch5 forward, ch6 lateral
+    o.update(rc(1900, 1100, 1300, 1600, 1700, 1400))
+    assert o.active and o.sticks() == pytest.approx((500.0, -250.0, 250.0, 250.0))
+    o.update(rc(0xFFFF, 0xFFFF, 0xFFFF, 0xFFFF, 1500))  # forward to neutral, the rest kept
+    assert o.sticks() == pytest.approx((0.0, -250.0, 250.0, 250.0))
+    o.update(rc(0, 0, 0, 0, 0, 0))  # released: neutral, and nothing held any more
+    assert not o.active and o.sticks() == (0.0, 0.0, 500.0, 0.0)
+    o.update(rc(0xFFFF, 0xFFFF, 2000, 0xFFFF, 900))  # beyond 1100…1900: full stick
+    assert o.sticks() == (-1000.0, 0.0, 1000.0, 0.0)
+
+
+def test_rc_override_is_not_scaled_by_the_pilot_gain() -> None:
+    vehicle = Vehicle(load_vehicle("leonard"))  # MANUAL, PILOT_GAIN 0.5
+    o = RcOverride()
+    o.update(rc(1500, 1500, 1500, 1500, 1900, 1500))
+    # a full forward channel is a full surge wrench fraction; the same MANUAL_CONTROL stick
+    # gives gain × full: ArduSub scales the joystick, not a channel
+    vehicle.set_pilot_input(*o.sticks(), full_gain=True)
+    assert vehicle.pilot.wrench == (1.0, 0, 0, 0, 0, 0)
+    vehicle.set_pilot_input(1000, 0, 500, 0)
+    assert vehicle.pilot.wrench == (0.5, 0, 0, 0, 0, 0)

@@ -14,7 +14,8 @@ HEARTBEAT.
 - leak: FS_LEAK_ENABLE 0 off, 1 warn, 2 SURFACE.
 - battery below FS_BATT_VOLT for BATTERY_LOW_FOR_S: FS_BATT_ENABLE 0 off, 1 warn, 2 SURFACE.
 - IMU or pressure older than ``fs_sensor_tout`` while the link still speaks: neutral + disarm.
-- no MANUAL_CONTROL for FS_PILOT_TIMEOUT while armed, once one was heard since arming:
+- no pilot input (MANUAL_CONTROL or RC_CHANNELS_OVERRIDE) for FS_PILOT_TIMEOUT while armed, once
+  one was heard since arming:
   FS_PILOT_INPUT 0 off, 1 warn, 2 disarm (ArduSub's numbering; the sticks themselves go neutral
   after at most 1 s whatever this says, autopilot.gcs.pilot).
 

@@ -1,4 +1,4 @@
-"""Pilot input: MANUAL_CONTROL → a pilot demand per mode (pure functions).
+"""Pilot input: MANUAL_CONTROL (or RC_CHANNELS_OVERRIDE) → a pilot demand per mode (pure).
 
 ArduSub's joystick convention: ``x`` forward, ``y`` right, ``r`` yaw right, each −1000…1000;
 ``z`` throttle 0…1000 with 500 neutral (above 500 = up). 0x7FFF (INT16_MAX) marks an axis as
@@ -120,6 +120,64 @@ def pilot_demand_from_msg(
     if msg.get_type() != "MANUAL_CONTROL" or msg.target not in (0, system_id):
         return None
     return pilot_demand(msg.x, msg.y, msg.z, msg.r, mode, params)
+
+
+RC_FORWARD, RC_LATERAL, RC_THROTTLE, RC_YAW = 5, 6, 3, 4
+"""ArduSub's channels (RCMAP_* defaults, 1-based) for what this autopilot takes from the sticks;
+channels 1 and 2 (pitch, roll) and 7 on (camera, lights) are accepted and not used: the pilot
+flies no roll or pitch here (the modes hold them level)."""
+RC_NEUTRAL_US = 1500
+RC_SPAN_US = 400.0
+"""1100 … 1900 µs is full stick each way, as ArduSub maps MANUAL_CONTROL onto its channels."""
+RC_IGNORE = 0xFFFF
+"""RC_CHANNELS_OVERRIDE: "ignore this field" (keep the channel as it is)."""
+RC_RELEASE = 0
+"""RC_CHANNELS_OVERRIDE: "release the channel back to the RC radio" (a sub has none: neutral)."""
+
+
+class RcOverride:
+    """The channels an RC_CHANNELS_OVERRIDE holds, as ArduSub keeps them (channels 1–8).
+
+    Each message updates the channels it names: a PWM sets one, UINT16_MAX leaves it as it was,
+    0 releases it. :meth:`sticks` gives them as MANUAL_CONTROL values at full gain: ArduSub
+    applies its joystick gain when it turns MANUAL_CONTROL into channels, not to a channel
+    overridden directly, so 1900 µs on channel 5 is full forward whatever the pilot gain.
+    """
+
+    def __init__(self) -> None:
+        self.pwm_us: dict[int, int] = {}
+
+    def update(self, msg: MAVLinkMessage) -> None:
+        for ch in range(1, 9):
+            v = int(getattr(msg, f"chan{ch}_raw"))
+            if v == RC_IGNORE:
+                continue
+            if v == RC_RELEASE:
+                self.pwm_us.pop(ch, None)
+            else:
+                self.pwm_us[ch] = v
+
+    @property
+    def active(self) -> bool:
+        """Some channel the sticks use is overridden."""
+        return any(ch in self.pwm_us for ch in (RC_FORWARD, RC_LATERAL, RC_THROTTLE, RC_YAW))
+
+    def clear(self) -> None:
+        self.pwm_us.clear()
+
+    def sticks(self) -> tuple[float, float, float, float]:
+        """(x, y, z, r) in MANUAL_CONTROL units (z 0…1000, 500 neutral); a released channel is
+        neutral, a PWM beyond 1100 … 1900 µs full stick."""
+
+        def frac(ch: int) -> float:
+            return min(max((self.pwm_us.get(ch, RC_NEUTRAL_US) - RC_NEUTRAL_US) / RC_SPAN_US, -1.0), 1.0)
+
+        return (
+            1000.0 * frac(RC_FORWARD),
+            1000.0 * frac(RC_LATERAL),
+            500.0 + 500.0 * frac(RC_THROTTLE),
+            1000.0 * frac(RC_YAW),
+        )
 
 
 def pilot_input_timed_out(last_s: float | None, now_s: float, timeout_s: float) -> bool:
