@@ -218,6 +218,28 @@ def test_rtl_and_land_mean_surface(handler: CommandHandler, vehicle: InMemoryVeh
     assert vehicle.current_mode == Mode.SURFACE
 
 
+def test_loiter_unlimited_means_poshold_and_needs_a_position(
+    handler: CommandHandler, vehicle: InMemoryVehicle
+) -> None:
+    vehicle.position_valid = False
+    result, before, _, _ = answer(handler, long(mavlink.MAV_CMD_NAV_LOITER_UNLIM))
+    assert result == MavResult.FAILED and texts(before) == ["POSHOLD needs a position source"]
+    vehicle.position_valid = True
+    assert answer(handler, long(mavlink.MAV_CMD_NAV_LOITER_UNLIM))[0] == MavResult.ACCEPTED
+    assert vehicle.current_mode == Mode.POSHOLD
+
+
+def test_flight_termination_disarms_at_once(handler: CommandHandler, vehicle: InMemoryVehicle) -> None:
+    term = mavlink.MAV_CMD_DO_FLIGHTTERMINATION
+    vehicle.armed, vehicle.current_mode = True, Mode.AUTO
+    for p1 in (0.0, NAN):  # not a termination: refused, still armed
+        result, before, _, _ = answer(handler, long(term, p1))
+        assert result in (MavResult.FAILED, MavResult.DENIED) and vehicle.armed and len(before) == 1
+    result, before, _, _ = answer(handler, long(term, 1.0))
+    assert result == MavResult.ACCEPTED and not vehicle.armed
+    assert texts(before) == ["Flight termination: disarmed"]
+
+
 # --------------------------------------------------------------------------- mission start
 
 START = mavlink.MAV_CMD_MISSION_START

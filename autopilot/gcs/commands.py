@@ -411,6 +411,8 @@ class CommandHandler:
             mavlink.MAV_CMD_PREFLIGHT_CALIBRATION: self._preflight_calibration,
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._surface,
             mavlink.MAV_CMD_NAV_LAND: self._surface,
+            mavlink.MAV_CMD_NAV_LOITER_UNLIM: self._loiter,
+            mavlink.MAV_CMD_DO_FLIGHTTERMINATION: self._terminate,
         }
 
     # ----------------------------------------------------------------------- entry point
@@ -501,7 +503,18 @@ class CommandHandler:
         # RTL and LAND make no sense under water: ArduSub-like, they mean "go up" (SURFACE)
         return self._enter(Mode.SURFACE)
 
+    def _loiter(self, cmd: _Command, peer: Peer) -> _Reply:
+        # ArduSub: "loiter here" is POSHOLD (which needs a position source)
+        return self._enter(Mode.POSHOLD)
+
     # ----------------------------------------------------------------------- arming
+
+    def _terminate(self, cmd: _Command, peer: Peer) -> _Reply:
+        # ArduSub's flight termination: param1 > 0.5 disarms at once (every output neutral)
+        if not cmd.finite(1) > 0.5:
+            return _Reply(MavResult.FAILED, [_text(f"{cmd.name}: param1 must be 1 to terminate")])
+        result = _result(self.vehicle.disarm())
+        return _Reply(result, [_text("Flight termination: disarmed", MAV_SEVERITY_CRITICAL)])
 
     def _arm_disarm(self, cmd: _Command, peer: Peer) -> _Reply:
         action = cmd.finite(1)
