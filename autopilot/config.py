@@ -498,6 +498,9 @@ def _read_yaml(path: Path, what: str = "vehicle file") -> Mapping[str, Any]:
     return data
 
 
+MAX_THRUSTERS = 16
+"""Outputs one SERVO_OUTPUT_RAW carries (servo1…servo16; ``firmware_bridge.link.MAX_OUTPUTS``)."""
+
 EFFICIENCY_RANGE: tuple[float, float] = (0.0, 1.5)
 """A thruster's ``efficiency`` lies in (lo, hi]."""
 
@@ -532,6 +535,13 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
     key = r._k("layout")
     if not isinstance(layout_raw, list) or not layout_raw:
         raise ConfigError(r.path, key, "a non-empty list of thrusters", layout_raw)
+    if len(layout_raw) > MAX_THRUSTERS:
+        raise ConfigError(
+            r.path,
+            key,
+            f"at most {MAX_THRUSTERS} thrusters (SERVO_OUTPUT_RAW carries {MAX_THRUSTERS} outputs)",
+            f"{len(layout_raw)} thrusters",
+        )
     layout = []
     for i, item in enumerate(layout_raw):
         t = r.child(item, f"{key}[{i}]")

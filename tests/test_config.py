@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from autopilot.config import CONFIG_DIR, ConfigError, load_vehicle
+from autopilot.config import CONFIG_DIR, MAX_THRUSTERS, ConfigError, load_vehicle
+from firmware_bridge.link import MAX_OUTPUTS
 
 
 @pytest.mark.parametrize("name", ["leonard", "bluerov2_heavy"])
@@ -60,6 +61,15 @@ def test_singular_thruster_matrix(tmp_path: Path) -> None:
     err = _expect(_write(tmp_path, all_vertical), "thrusters.layout", "rank 3")
     assert "drives depth (z) and yaw" in err.expected and "drives z roll pitch" in err.expected
     assert err.expected.endswith("not yaw")
+
+
+def test_more_thrusters_than_the_command_carries_are_refused(tmp_path: Path) -> None:
+    def seventeen(d: dict) -> None:
+        lay = d["thrusters"]["layout"]
+        d["thrusters"]["layout"] = (lay * 3)[:17]
+
+    err = _expect(_write(tmp_path, seventeen), "thrusters.layout", "at most 16 thrusters")
+    assert err.got == "17 thrusters" and MAX_THRUSTERS == MAX_OUTPUTS
 
 
 def test_a_frame_without_depth_names_depth(tmp_path: Path) -> None:
