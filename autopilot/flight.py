@@ -26,6 +26,7 @@ With none of them it flies exactly as before.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -48,9 +49,11 @@ from firmware_bridge.link import TopsideLink
 from firmware_bridge.messages import ThrusterCommand, TopsideHeartbeat
 from sitl.firmware import FirmwareEmulator
 from sitl.linkfaults import LinkFaults
-from sitl.plant import initial_eta
+from sitl.plant import PlantDiverged, initial_eta
 from sitl.scenarios import Scenario, get_scenario
 from sitl.simulator import Simulator
+
+log = logging.getLogger("autopilot.flight")
 
 TOPSIDE_HEARTBEAT_S = 1.0
 """The service's HEARTBEAT period on the firmware link (autopilot.service), in plant time here."""
@@ -138,6 +141,9 @@ class FlightResult:
     max_tilt_rad: float | None = None
     """The plant's largest true tilt from level (arccos(cos φ cos θ)) over the recorded steps
     from ``TILT_FROM_S`` of mission time on (None for a shorter flight)."""
+    diverged: str | None = None
+    """Why the plant stopped, when its integration diverged (``sitl.plant.PlantDiverged``): the
+    flight is then incomplete, its indices those of the part flown."""
 
 
 class TraceRecorder:
@@ -359,27 +365,34 @@ def fly_scenario(
     rec = TraceRecorder(lambda: vehicle) if trace else None
     if rec is not None:
         hooks.insert(0, lambda _flight, r, _now: rec(r))
-    LockstepLoop(
-        vehicle,
-        sim,
-        watchdog_s=5.0,
-        until_mission_s=sc.duration_s,
-        link_faults=link_faults,
-        ground=ground,
-        on_step=hooks,
-        on_period=on_period,
-    ).run(round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz))
-    completed = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
+    diverged = None
+    try:
+        LockstepLoop(
+            vehicle,
+            sim,
+            watchdog_s=5.0,
+            until_mission_s=sc.duration_s,
+            link_faults=link_faults,
+            ground=ground,
+            on_step=hooks,
+            on_period=on_period,
+        ).run(round((sc.duration_s + SPARE_S) * truth.sensors.rate_hz))
+    except PlantDiverged as exc:
+        diverged = f"at {sim.time_s:.2f} s of plant time {exc}"
+        log.warning("%s: %s", sc.name, diverged)
+    flown = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
+    completed = diverged is None and flown
     return FlightResult(
         scenario=sc.name,
         controller=vehicle.core.controller_name,
         seed=seed,
         axes=vehicle.recorder.result(),
-        completed=completed or vehicle.mission_finished,
+        completed=completed or (diverged is None and vehicle.mission_finished),
         sim_s=vehicle.mission_time_s,
         trace=None if rec is None else rec.trace,
         true_axes=truth_rec.recorder.result(),
         max_tilt_rad=truth_rec.max_tilt_rad,
+        diverged=diverged,
     )
 
 

@@ -23,6 +23,7 @@ from autopilot.argtypes import number, seed
 from autopilot.config import ConfigError, load_vehicle
 from firmware_bridge.connection import parse_connection
 from firmware_bridge.transport import open_stream
+from sitl.plant import PlantDiverged
 
 if TYPE_CHECKING:
     from sitl.disturbances import Event
@@ -352,21 +353,30 @@ async def _run(args: argparse.Namespace) -> int:
                 await stream.close()
                 return _fail(f"--truth-log: cannot write {args.truth_log}: {exc.strerror}")
             truth = _TruthLog(fh)
-        stats = await run_firmware(
-            stream,
-            sim,
-            pace=args.pace,
-            rate_hz=rate_hz,
-            pwm=plant.thrusters.pwm,
-            watchdog_s=watchdog_s,
-            duration_s=args.duration_s,
-            speed=args.speed,
-            system_id=system_id,
-            stop=stop,
-            on_sample=truth,
-            link_faults=link_faults,
-            sample_copies=copies,
-        )
+        diverged: PlantDiverged | None = None
+        try:
+            stats = await run_firmware(
+                stream,
+                sim,
+                pace=args.pace,
+                rate_hz=rate_hz,
+                pwm=plant.thrusters.pwm,
+                watchdog_s=watchdog_s,
+                duration_s=args.duration_s,
+                speed=args.speed,
+                system_id=system_id,
+                stop=stop,
+                on_sample=truth,
+                link_faults=link_faults,
+                sample_copies=copies,
+            )
+        except* PlantDiverged as group:
+            diverged = group.exceptions[0]  # type: ignore[assignment]
+        if diverged is not None:
+            with contextlib.suppress(OSError):
+                await stream.close()
+            print(f"{PROG}: error: at {sim.time_s:.2f} s of plant time {diverged}", file=sys.stderr)
+            return 1
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.remove_signal_handler(sig)
     print(

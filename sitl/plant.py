@@ -53,6 +53,15 @@ _ZERO6 = [0.0] * 6
 _Derivative = Callable[[list[float], list[float], list[float], float], list[float]]
 
 
+NU_DIVERGED = 1000.0
+"""|ν| (m/s or rad/s) beyond which the integration has diverged: no ROV moves at that speed."""
+
+
+class PlantDiverged(ArithmeticError):
+    """The plant's numerical integration blew up (ν beyond :data:`NU_DIVERGED` or not finite):
+    the fixed-step RK4 is unstable for this plant, or a plant value is far from a real vehicle's."""
+
+
 @dataclass
 class PlantState:
     eta: np.ndarray  # (6,) earth frame: x y z (NED, m), φ θ ψ (rad)
@@ -411,6 +420,15 @@ class Plant:
                 for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
             ]
             E0 = E1
+        if not all(-NU_DIVERGED < v < NU_DIVERGED for v in x[6:]) or not math.isfinite(sum(x[:6])):
+            finite = [abs(v) for v in x if math.isfinite(v)]
+            what = f"|x| reached {max(finite):.3g}" if len(finite) == len(x) else "the state is not finite"
+            raise PlantDiverged(
+                f"the plant's integration diverged ({what}): "
+                f"RK4 at plant.integrator_rate_hz = {1.0 / self.h_s:g} Hz is unstable for this plant, "
+                "or a plant value (mass_kg, inertia_kg_m2, added_mass, *_damping, r_g_m, current_m_s) "
+                "is far from a real vehicle's"
+            )
         # keep roll and yaw in [−π, π) (pitch stays away from ±90° on a stable ROV)
         x[3] = wrap_pi(x[3])
         x[5] = wrap_pi(x[5])

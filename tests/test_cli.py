@@ -33,6 +33,16 @@ def test_bad_vehicle_file_names_file_and_key(tmp_path: Path) -> None:
     assert str(bad) in proc.stderr and "plant.mass_kg" in proc.stderr and "Traceback" not in proc.stderr
 
 
+def test_a_plant_whose_integration_diverges_is_named_not_a_traceback(tmp_path: Path) -> None:
+    stiff = tmp_path / "stiff.yaml"
+    text = Path("configs/leonard.yaml").read_text()
+    stiff.write_text(text.replace("linear_damping: [9.8,", "linear_damping: [1.0e+9,", 1))
+    proc = run_cli("scenario", "paper-reference", "--vehicle", str(stiff))
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "autopilot-sitl: error: at 0.50 s of plant time the plant's integration diverged" in proc.stderr
+    assert "plant.integrator_rate_hz = 40 Hz is unstable for this plant" in proc.stderr
+
+
 def test_truncated_vehicle_file(tmp_path: Path) -> None:
     bad = tmp_path / "cut.yaml"
     bad.write_text(Path("configs/leonard.yaml").read_text()[:1500])

@@ -13,7 +13,7 @@ import yaml
 from autopilot.config import CONFIG_DIR, PlantConfig, load_vehicle
 from autopilot.kinematics import rotation_nb
 from autopilot.thrusters import ThrustCurve
-from sitl.plant import Plant, _make_derivative, plant_params, state_derivative
+from sitl.plant import NU_DIVERGED, Plant, PlantDiverged, _make_derivative, plant_params, state_derivative
 
 VEHICLES = ("leonard", "bluerov2_heavy")
 PLANTS = {v: load_vehicle(v).plant for v in VEHICLES}
@@ -473,3 +473,28 @@ def test_a_payload_off_centre_starts_at_rest_not_level(vehicle: str) -> None:
     assert swing_deg([0.0, 0.0, 1.0, 0.0, 0.0, 0.3]) > 0.95 * rest_deg
     # the nominal vehicle has its CG under its centre of buoyancy: it rests level
     assert initial_eta(PLANTS[vehicle]) == [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def test_a_diverging_integration_stops_with_plant_diverged_not_a_nan() -> None:
+    # a surge damping no vehicle has: the fixed-step RK4 at 40 Hz is unstable (h·d/m ≫ 2.8)
+    stiff = dataclasses.replace(LEONARD, linear_damping=(1e9, *LEONARD.linear_damping[1:]))
+    plant = Plant(stiff)
+    with pytest.raises(PlantDiverged, match=r"integration diverged .*integrator_rate_hz = 40 Hz"):
+        for _ in range(40):
+            plant.step(np.full(6, 1600.0), 0.05)
+    # Leonard itself at full thrust for 10 s stays far from the bound
+    plant = Plant(LEONARD)
+    for _ in range(200):
+        plant.step(np.full(6, 1900.0), 0.05)
+    assert np.max(np.abs(plant.state.nu)) < 0.01 * NU_DIVERGED
+
+
+def test_a_diverging_plant_ends_a_lockstep_flight_incomplete_with_the_reason() -> None:
+    from autopilot.flight import fly_scenario
+
+    config = load_vehicle("leonard")
+    stiff = dataclasses.replace(config.plant, linear_damping=(1e9, *config.plant.linear_damping[1:]))
+    r = fly_scenario(config, "paper-reference", plant=stiff)
+    assert not r.completed and r.sim_s < 1.0
+    assert r.diverged is not None and "integration diverged" in r.diverged
+    assert fly_scenario(config, "paper-reference").diverged is None
