@@ -50,6 +50,7 @@ from autopilot.gcs.pilot import PilotParams, RcOverride, pilot_input_timed_out
 from autopilot.gcs.statefiles import StateReport
 from autopilot.gcs.telemetry import TelemetryScheduler, TelemetrySnapshot
 from autopilot.guidance import Setpoint
+from autopilot.kinematics import euler_from_quaternion
 from autopilot.mission_runner import CurrentChanged, ItemReached, MissionFinished
 from autopilot.thruster_check import CheckResult, CheckSettings, ThrusterCheck
 from autopilot.vehicle import Vehicle
@@ -267,6 +268,8 @@ class GroundStation:
             return self._guided_local(msg, peer)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
             return self._guided_global(msg, peer)
+        if kind == "SET_ATTITUDE_TARGET":
+            return self._attitude_target(msg)
         if kind == "FILE_TRANSFER_PROTOCOL":
             return self.ftp.handle(msg, peer, now_s)
         if kind == "SET_HOME_POSITION":
@@ -492,8 +495,35 @@ class GroundStation:
             return [_warning(f"Guided target: frame {msg.coordinate_frame} not supported")]
         mask = msg.type_mask
         depth = None if mask & mav.POSITION_TARGET_TYPEMASK_Z_IGNORE else -float(msg.alt)
+        if self.vehicle.mode == Mode.DEPTH_HOLD:
+            # ArduSub's ALT_HOLD takes the altitude alone as the depth to hold (what scripts
+            # written for a BlueROV2 send to "set target depth"); the rest is ignored there
+            if depth is None:
+                return []
+            if self.vehicle.depth_hold_target(depth):
+                return []
+            if not self.vehicle.armed:
+                return [_warning("Depth target: arm first")]
+            return [_warning(f"Depth target {depth:.1f} m outside 0..{self.limits.max_depth_m:g}")]
         yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else float(msg.yaw)
         return self._guided(Setpoint(depth_m=depth, yaw_rad=yaw), "SET_POSITION_TARGET_GLOBAL_INT")
+
+    def _attitude_target(self, msg: MAVLinkMessage) -> list[Send]:
+        """SET_ATTITUDE_TARGET: in DEPTH_HOLD, the roll, pitch and heading to hold (ArduSub's
+        ALT_HOLD; the thrust is ignored, depth stays held); elsewhere refused with a text."""
+        if not self._addressed(msg) or msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            return []
+        if self.vehicle.mode != Mode.DEPTH_HOLD:
+            return [_warning("SET_ATTITUDE_TARGET: only in DEPTH_HOLD")]
+        try:
+            phi, theta, psi = euler_from_quaternion(tuple(msg.q))
+        except ValueError:
+            return [_warning("Attitude target: quaternion not a rotation")]
+        if self.vehicle.attitude_hold_target(phi, theta, psi):
+            return []
+        if not self.vehicle.armed:
+            return [_warning("Attitude target: arm first")]
+        return [_warning("Attitude target: roll or pitch beyond 45 deg")]
 
     def _guided(self, sp: Setpoint, what: str) -> list[Send]:
         """Validate a guided target like a mission item; refusals are explained, never applied."""

@@ -21,6 +21,21 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def euler_from_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """(φ, θ, ψ) of the unit quaternion q = [w x y z] (MAVLink's order), zyx as :func:`rotation_nb`
+    (Fossen eq. 2.69); q is normalised first, θ clamped at ±π/2. Raises ValueError for a q that
+    is not finite or has zero norm."""
+    w, x, y, z = (float(v) for v in q)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(n) and n > 1e-9):
+        raise ValueError(f"quaternion {q!r}: not a rotation")
+    w, x, y, z = w / n, x / n, y / n, z / n
+    phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return phi, theta, psi
+
+
 def rotation_nb(phi: float, theta: float, psi: float) -> np.ndarray:
     """R_b^n(Θ): body → NED rotation, zyx convention (Fossen eq. 2.18)."""
     cphi, sphi = math.cos(phi), math.sin(phi)

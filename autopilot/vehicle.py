@@ -53,6 +53,10 @@ from firmware_bridge.messages import (
 SEVERITY_WARNING = 4
 """MAV_SEVERITY_WARNING, for :meth:`Vehicle.take_notices` (this module stays free of pymavlink)."""
 SEVERITY_INFO = 6
+ATTITUDE_TARGET_TIMEOUT_S = 5.0
+"""An attitude target older than this lets roll and pitch return to level (ArduSub: 5 s)."""
+ATTITUDE_TARGET_MAX_TILT_RAD = math.radians(45.0)
+"""Largest roll or pitch an attitude target may ask for."""
 NAN3 = (math.nan, math.nan, math.nan)
 
 TRAJECTORY_MODES = (Mode.AUTO, Mode.GUIDED, Mode.SURFACE)
@@ -117,6 +121,10 @@ class Vehicle:
         self._entry_pending = True
         self._start_seq: int | None = None
         self._hold: np.ndarray | None = None
+        self._hold_depth_target_m: float | None = None
+        """a depth the ground station gave in DEPTH_HOLD, approached at PILOT_SPEED_Z."""
+        self._attitude_target: tuple[float, float, float, float] | None = None
+        """(φ, θ, ψ, time s) the ground station gave in DEPTH_HOLD (SET_ATTITUDE_TARGET)."""
         self._pilot: PilotDemand = neutral_demand(mode)
         self._motor_test: MotorTestRun | None = None
         self._max_wrench = _max_wrench(self.core)
@@ -166,6 +174,8 @@ class Vehicle:
 
     def disarm(self) -> None:
         self.armed = False
+        self._hold_depth_target_m = None
+        self._attitude_target = None
         self._motor_test = None
         self.core.set_held_axes((False,) * 6, False)
 
@@ -175,6 +185,8 @@ class Vehicle:
             self._entry_pending = True
             self._pilot = neutral_demand(mode)
             self._queued_guided = None  # a target queued for a GUIDED entry that never happened
+            self._hold_depth_target_m = None  # a DEPTH_HOLD target belongs to that mode's visit
+            self._attitude_target = None
 
     def start_mission(self, first: int = 0) -> None:
         """AUTO from item ``first`` at the next step (needs a mission)."""
@@ -212,6 +224,32 @@ class Vehicle:
             self.trajectory.set_target(self._speed_limited(sp), self.last.time_s)
         except ValueError:
             return False
+        return True
+
+    def depth_hold_target(self, depth_m: float) -> bool:
+        """A new depth to hold in DEPTH_HOLD (ArduSub: SET_POSITION_TARGET_GLOBAL_INT's altitude
+        in ALT_HOLD), reached at PILOT_SPEED_Z like a held throttle stick; False when not in
+        DEPTH_HOLD, not armed, or outside 0 … max depth."""
+        if self.mode != Mode.DEPTH_HOLD or not self.armed:
+            return False
+        if not (math.isfinite(depth_m) and 0.0 <= depth_m <= self.max_depth_m):
+            return False
+        self._hold_depth_target_m = float(depth_m)
+        return True
+
+    def attitude_hold_target(self, phi: float, theta: float, psi: float) -> bool:
+        """Roll, pitch and heading to hold in DEPTH_HOLD (ArduSub: SET_ATTITUDE_TARGET in
+        ALT_HOLD), turned to at the trajectory's yaw rate. It wins over the yaw stick while it
+        is fresh; :data:`ATTITUDE_TARGET_TIMEOUT_S` after the last one, roll and pitch return
+        to level and the heading stays. False when not in DEPTH_HOLD or not armed, or for an
+        angle beyond :data:`ATTITUDE_TARGET_MAX_TILT_RAD`."""
+        if self.mode != Mode.DEPTH_HOLD or not self.armed or self.last is None:
+            return False
+        if not all(math.isfinite(a) for a in (phi, theta, psi)):
+            return False
+        if max(abs(phi), abs(theta)) > ATTITUDE_TARGET_MAX_TILT_RAD:
+            return False
+        self._attitude_target = (float(phi), float(theta), wrap_pi(float(psi)), self.last.time_s)
         return True
 
     def set_speed(self, speed_m_s: float | None) -> None:
@@ -409,9 +447,24 @@ class Vehicle:
         if self.mode == Mode.STABILIZE:
             hold[2] = est.eta[2]  # depth is the pilot's in STABILIZE (not held)
         elif not p.hold_depth and p.climb_rate_m_s != 0.0:
+            self._hold_depth_target_m = None  # the stick moves the depth from where it is
             rate[2] = -p.climb_rate_m_s  # climb is up, z is down
             hold[2] = min(max(hold[2] + rate[2] * dt_s, 0.0), self.max_depth_m)
-        if p.yaw_rate_rad_s != 0.0:
+        elif self._hold_depth_target_m is not None:
+            rate[2] = _approach(hold, 2, self._hold_depth_target_m, self.pilot_params.speed_z_m_s, dt_s)
+            if rate[2] == 0.0:
+                self._hold_depth_target_m = None
+        target = self._attitude_target
+        fresh = target is not None and est.time_s - target[3] < ATTITUDE_TARGET_TIMEOUT_S
+        turn_rate = self.trajectory_limits.max_yaw_rate_rad_s
+        if target is not None:
+            for i, goal in ((3, target[0] if fresh else 0.0), (4, target[1] if fresh else 0.0)):
+                rate[i] = _approach(hold, i, goal, turn_rate, dt_s)
+            if fresh:
+                rate[5] = _approach(hold, 5, target[2], turn_rate, dt_s, wrap=True)
+            elif rate[3] == rate[4] == 0.0:
+                self._attitude_target = None  # level again: the sticks have the heading back
+        if not fresh and p.yaw_rate_rad_s != 0.0:
             rate[5] = p.yaw_rate_rad_s
             hold[5] = wrap_pi(hold[5] + rate[5] * dt_s)
         return Reference(hold.copy(), rate, np.zeros(6))
@@ -480,6 +533,20 @@ def _max_wrench(core: ControlCore) -> list[float]:
                 lim.append(lo / fi)
         out.append(min(lim) if lim else 0.0)
     return out
+
+
+def _approach(
+    hold: np.ndarray, i: int, goal: float, speed: float, dt_s: float, *, wrap: bool = False
+) -> float:
+    """Move ``hold[i]`` towards ``goal`` by at most ``speed``·dt (the short way round for an
+    angle with ``wrap``); the reference rate of that move (0 once there)."""
+    gap = wrap_pi(goal - hold[i]) if wrap else goal - hold[i]
+    step = max(speed, 0.0) * dt_s
+    if abs(gap) <= step or step == 0.0:
+        hold[i] = goal
+        return 0.0
+    hold[i] = wrap_pi(hold[i] + math.copysign(step, gap)) if wrap else hold[i] + math.copysign(step, gap)
+    return math.copysign(speed, gap)
 
 
 def waypoints_to_items(waypoints: Sequence[tuple[float, float, float]]) -> list[MissionItem]:

@@ -14,6 +14,7 @@ from autopilot.kinematics import (
     J_inv,
     attitude_transform,
     attitude_transform_inv,
+    euler_from_quaternion,
     rest_attitude,
     restoring_forces,
     rotation_nb,
@@ -184,3 +185,19 @@ def test_a_payload_off_centre_rests_the_vehicle_tilted_towards_it() -> None:
     # CG at or above the centre of buoyancy: no upright rest
     assert rest_attitude(W_N, B_N, (0.01, 0.0, -0.01), R_B) is None
     assert rest_attitude(W_N, W_N, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) is None
+
+
+@given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1), st.floats(0.1, 10.0), st.booleans())
+def test_euler_from_quaternion_inverts_the_rotation(phi, theta, psi, scale, negate) -> None:
+    # q from the angles by pymavlink (an implementation of its own), at any scale and either sign
+    from pymavlink.quaternion import QuaternionBase
+
+    k = -scale if negate else scale
+    got = euler_from_quaternion(tuple(k * float(c) for c in QuaternionBase([phi, theta, psi]).q))
+    assert np.allclose(rotation_nb(*got), rotation_nb(phi, theta, psi), atol=1e-9)
+
+
+@pytest.mark.parametrize("q", [(0.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0), (math.inf, 0, 0, 0)])
+def test_euler_from_quaternion_refuses_what_is_not_a_rotation(q) -> None:
+    with pytest.raises(ValueError, match="not a rotation"):
+        euler_from_quaternion(q)

@@ -8,8 +8,8 @@ and token buckets; ``autopilot.groundstation`` applies the decision.
 The rules (docs/security.md):
 
 - **Writes** (:data:`WRITES`: commands, SET_MODE, PARAM_SET, mission uploads/clear/set-current,
-  MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*, SET_HOME_POSITION) are taken only
-  from a system id on the allow-list
+  MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET,
+  SET_HOME_POSITION) are taken only from a system id on the allow-list
   (``autopilot.gcs.allowed_sysids``; no list: any), and, with signing on, only when
   authenticated (the hub already drops unsigned writes; this is the second lock).
 - **The GCS failsafe's heartbeat**: a MAV_TYPE_GCS HEARTBEAT holds off FS_GCS only from an
@@ -21,7 +21,8 @@ The rules (docs/security.md):
 
 A refused write is answered the way its protocol answers a refusal: COMMAND_ACK DENIED,
 MISSION_ACK MAV_MISSION_DENIED, a STATUSTEXT for PARAM_SET; streamed setpoints (MANUAL_CONTROL,
-RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*) get a STATUSTEXT at most every :data:`NOTICE_PERIOD_S`.
+RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET) get a STATUSTEXT at most every
+:data:`NOTICE_PERIOD_S`.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ WRITES: frozenset[str] = frozenset(
         "RC_CHANNELS_OVERRIDE",
         "SET_POSITION_TARGET_LOCAL_NED",
         "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_ATTITUDE_TARGET",
         "SET_HOME_POSITION",
         "SETUP_SIGNING",
     }
@@ -64,6 +66,7 @@ _STREAMED = frozenset(
         "RC_CHANNELS_OVERRIDE",
         "SET_POSITION_TARGET_LOCAL_NED",
         "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_ATTITUDE_TARGET",
     }
 )
 _MISSION_WRITES = frozenset(

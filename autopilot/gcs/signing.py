@@ -89,8 +89,8 @@ READ_ONLY: frozenset[int] = frozenset(
 )
 """What an unsigned peer may send on a link with ``allow_unsigned_readonly``: heartbeats, data
 streams, parameter and mission reads. Never COMMAND_*, PARAM_SET, MISSION_COUNT/ITEM/CLEAR/
-SET_CURRENT, MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*, SET_MODE or
-SETUP_SIGNING. (Message
+SET_CURRENT, MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET,
+SET_MODE or SETUP_SIGNING. (Message
 intervals are set by COMMAND_LONG, which is a command: a read-only peer uses
 REQUEST_DATA_STREAM.) MISSION_ACK is here because it ends a download, and the server ignores an
 ACK from a peer that is not uploading. An unsigned HEARTBEAT is accepted but never keeps the GCS
