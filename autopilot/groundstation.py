@@ -92,6 +92,13 @@ _GUIDED_GLOBAL_FRAMES = frozenset(
 """Frames of SET_POSITION_TARGET_GLOBAL_INT whose altitude gives a depth (surface = 0 m AMSL)."""
 
 
+STREAMED_NOTICE_PERIOD_S = 5.0
+"""A streamed setpoint's refusal is said at most this often (as the identity gate's notices)."""
+STREAM_GAP_S = 0.6
+"""Setpoints of one kind closer than this are a stream (scripts send 2–50 Hz; a slower sender
+gets every answer)."""
+
+
 def _warning(text: str) -> Send:
     return Send(statustext(text[:50], mav.MAV_SEVERITY_WARNING))
 
@@ -182,6 +189,9 @@ class GroundStation:
         """commands written to the firmware: one per :meth:`after_step`."""
         self.gcs_last_s: float | None = None
         self.pilot_last_s: float | None = None
+        self._told_s: dict[str, float] = {}
+        self._setpoint_last_s: dict[str, float] = {}
+        """when each streamed-setpoint refusal was last said (:meth:`_once_per_period`)."""
         self.rc_override = RcOverride()
         """channels held by RC_CHANNELS_OVERRIDE (scripts written for ArduSub pilot this way)."""
         self._now_s = 0.0
@@ -265,11 +275,11 @@ class GroundStation:
                     self.vehicle.clear_pilot_input()  # every stick channel released
             return out + self._drain()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
-            return self._guided_local(msg, peer)
+            return self._once_per_period(kind, self._guided_local(msg, peer), now_s)
         if kind == "SET_POSITION_TARGET_GLOBAL_INT":
-            return self._guided_global(msg, peer)
+            return self._once_per_period(kind, self._guided_global(msg, peer), now_s)
         if kind == "SET_ATTITUDE_TARGET":
-            return self._attitude_target(msg)
+            return self._once_per_period(kind, self._attitude_target(msg), now_s)
         if kind == "FILE_TRANSFER_PROTOCOL":
             return self.ftp.handle(msg, peer, now_s)
         if kind == "SET_HOME_POSITION":
@@ -507,6 +517,25 @@ class GroundStation:
             return [_warning(f"Depth target {depth:.1f} m outside 0..{self.limits.max_depth_m:g}")]
         yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else float(msg.yaw)
         return self._guided(Setpoint(depth_m=depth, yaw_rad=yaw), "SET_POSITION_TARGET_GLOBAL_INT")
+
+    def _once_per_period(self, kind: str, sends: list[Send], now_s: float) -> list[Send]:
+        """A streamed setpoint's refusal: while the setpoints come as a stream (the last one of
+        ``kind`` less than :data:`STREAM_GAP_S` ago; scripts send them at 10 Hz or more), each
+        text at most once per :data:`STREAMED_NOTICE_PERIOD_S`, so a wrong mode is said, not
+        flooded; a lone setpoint always gets its answer."""
+        previous = self._setpoint_last_s.get(kind)
+        self._setpoint_last_s[kind] = now_s
+        streaming = previous is not None and now_s - previous < STREAM_GAP_S
+        out = []
+        for s in sends:
+            text = getattr(s.msg, "text", None)
+            last = self._told_s.get(text) if text is not None else None
+            if streaming and last is not None and now_s - last < STREAMED_NOTICE_PERIOD_S:
+                continue
+            if text is not None:
+                self._told_s[text] = now_s
+            out.append(s)
+        return out
 
     def _attitude_target(self, msg: MAVLinkMessage) -> list[Send]:
         """SET_ATTITUDE_TARGET: in DEPTH_HOLD, the roll, pitch and heading to hold (ArduSub's

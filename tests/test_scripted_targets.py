@@ -80,8 +80,9 @@ def test_depth_and_attitude_targets_fly_in_depth_hold_and_are_refused_elsewhere(
         told = st.collect("STATUSTEXT", lambda m: "Attitude target" in m.text)[-1]
         assert told.text == "Attitude target: roll or pitch beyond 45 deg"
         assert st.set_mode(GUIDED)[0].result == mav.MAV_RESULT_ACCEPTED
-        attitude_target(st, 0.0, 0.0, 0.0)
-        told = st.collect("STATUSTEXT", lambda m: "SET_ATTITUDE_TARGET" in m.text)[-1]
-        assert told.text == "SET_ATTITUDE_TARGET: only in DEPTH_HOLD"
+        for _ in range(20):  # a script still streaming in the wrong mode: said once, not 20 times
+            attitude_target(st, 0.0, 0.0, 0.0)
+        texts = [m.text for m in st.fence() if m.get_type() == "STATUSTEXT"]
+        assert texts.count("SET_ATTITUDE_TARGET: only in DEPTH_HOLD") == 1, texts
     finally:
         st.arm(False)
