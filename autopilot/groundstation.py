@@ -264,7 +264,7 @@ class GroundStation:
                 out += self._heartbeat_if_changed(before)
             return out + self._drain()
         if kind == "RC_CHANNELS_OVERRIDE":
-            if msg.target_system in (0, self.system_id):
+            if self._addressed(msg):
                 self.rc_override.update(msg)
                 # pilot input as MANUAL_CONTROL is, for the sticks and the failsafe (ArduSub)
                 self.pilot_last_s = now_s

@@ -378,6 +378,12 @@ def gcs_templates() -> list[Any]:
         m.MAVLink_set_mode_message(t, 1, int(Mode.STABILIZE)),
         m.MAVLink_manual_control_message(t, 0, 0, 700, 0, 0),
         m.MAVLink_manual_control_message(t, 100, -100, 500, 300, 1),
+        m.MAVLink_rc_channels_override_message(t, c, 1500, 1500, 1300, 1600, 1700, 0xFFFF, 0, 0),
+        m.MAVLink_set_attitude_target_message(
+            0, t, c, m.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, [0.92, 0.0, 0.0, 0.38], 0, 0, 0, 0
+        ),
+        cmd(m.MAV_CMD_NAV_LOITER_UNLIM),
+        cmd(m.MAV_CMD_DO_FLIGHTTERMINATION, 1),
         m.MAVLink_set_position_target_local_ned_message(
             0, t, c, m.MAV_FRAME_LOCAL_NED, 0b0000_1111_1111_1000, 0, 0, 0.4, 0, 0, 0, 0, 0, 0, 0.5, 0
         ),
