@@ -461,7 +461,7 @@ def check_ground(gs: GroundStation, rated: VehicleLimits) -> str | None:
 
 def fingerprint(gs: GroundStation) -> tuple[Any, ...]:
     """The state a write changes: arming, mode, mission, parameters, home, the GCS failsafe's
-    clock, pilot input, guided targets and motor tests."""
+    clock, pilot input (RC overrides included), guided and DEPTH_HOLD targets and motor tests."""
     v = gs.vehicle
     traj = v.trajectory
     return (
@@ -479,6 +479,9 @@ def fingerprint(gs: GroundStation) -> tuple[Any, ...]:
         None if traj is None else tuple((a.target, a.t_end) for a in traj._axes),
         v.core.estimator.surface_pressure_pa if not v.armed else None,
         gs.limits,
+        tuple(sorted(gs.rc_override.pwm_us.items())),
+        v._hold_depth_target_m,
+        v._attitude_target,
     )
 
 
