@@ -139,6 +139,7 @@ def test_unsigned_read_only_traffic_only_where_allowed() -> None:
         mavlink.MAVLink_mission_item_int_message(1, 1, 0, 1, 16, 0, 1, 0, 0, 0, 0, 0, 0, 1.0, 0),
         mavlink.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0),
         mavlink.MAVLink_rc_channels_override_message(1, 1, 1500, 1500, 1900, 1500, 1900, 1500, 0, 0),
+        mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 64, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0),
         mavlink.MAVLink_set_mode_message(1, 1, 2),
         mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0),
         mavlink.MAVLink_setup_signing_message(1, 1, list(WRONG), 0),
