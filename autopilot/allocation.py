@@ -122,6 +122,17 @@ def frame_axes(thrusters: ThrusterConfig, low_priority: Sequence[str]) -> tuple[
     return controllable_axes(thrusters.effectiveness_matrix(), levels)
 
 
+def frame_axis_names(
+    thrusters: ThrusterConfig, low_priority: Sequence[str]
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """:func:`frame_axes` by name: (the axes driven, the passive ones), each in η order."""
+    driven = frame_axes(thrusters, low_priority)
+    return (
+        tuple(a for a, d in zip(AXIS_NAMES, driven, strict=True) if d),
+        tuple(a for a, d in zip(AXIS_NAMES, driven, strict=True) if not d),
+    )
+
+
 class Allocator:
     """Pseudo-inverse allocation with direction-preserving scaling and level-0 redistribution."""
 

@@ -574,14 +574,14 @@ righted by the centre of gravity below the centre of buoyancy, no sway thruster)
 
 def _check_frame(path: str, thrusters: ThrusterConfig, low_priority: tuple[str, ...]) -> None:
     """A layout that cannot drive every axis is a reduced frame; it must still drive z and yaw,
-    as the allocator keeps them (``autopilot.allocation.frame_axes``)."""
-    from autopilot.allocation import frame_axes  # allocation imports this module
+    as the allocator keeps them (``autopilot.allocation.frame_axis_names``)."""
+    from autopilot.allocation import frame_axis_names  # allocation imports this module
 
-    driven = frame_axes(thrusters, low_priority)
-    missing = [a for a, d in zip(AXES, driven, strict=True) if a in FRAME_NEEDS and not d]
+    driven, _ = frame_axis_names(thrusters, low_priority)
+    missing = [a for a in FRAME_NEEDS if a not in driven]
     if missing:
         rank = int(np.linalg.matrix_rank(thrusters.effectiveness_matrix(), tol=1e-6))
-        names = " ".join(a for a, d in zip(AXES, driven, strict=True) if d) or "none"
+        names = " ".join(driven) or "none"
         raise ConfigError(
             path,
             "thrusters.layout",

@@ -381,13 +381,13 @@ def fly_scenario(
         diverged = f"at {sim.time_s:.2f} s of plant time {exc}"
         log.warning("%s: %s", sc.name, diverged)
     flown = vehicle.mode == Mode.AUTO and vehicle.mission_time_s >= sc.duration_s - 1e-6
-    completed = diverged is None and flown
+    completed = diverged is None and (flown or vehicle.mission_finished)
     return FlightResult(
         scenario=sc.name,
         controller=vehicle.core.controller_name,
         seed=seed,
         axes=vehicle.recorder.result(),
-        completed=completed or (diverged is None and vehicle.mission_finished),
+        completed=completed,
         sim_s=vehicle.mission_time_s,
         trace=None if rec is None else rec.trace,
         true_axes=truth_rec.recorder.result(),

@@ -255,8 +255,7 @@ class GroundStation:
             return out
         if kind == "MANUAL_CONTROL":
             if msg.target in (0, self.system_id):
-                self.pilot_last_s = now_s
-                self._pilot_armed_s = now_s if self.vehicle.armed else None
+                self._pilot_heard(now_s)
                 self.vehicle.set_pilot_input(msg.x, msg.y, msg.z, msg.r)
                 before = (self.vehicle.armed, self.vehicle.mode)
                 for action in self.buttons.update(msg.buttons):
@@ -266,9 +265,7 @@ class GroundStation:
         if kind == "RC_CHANNELS_OVERRIDE":
             if self._addressed(msg):
                 self.rc_override.update(msg)
-                # pilot input as MANUAL_CONTROL is, for the sticks and the failsafe (ArduSub)
-                self.pilot_last_s = now_s
-                self._pilot_armed_s = now_s if self.vehicle.armed else None
+                self._pilot_heard(now_s)  # pilot input as MANUAL_CONTROL is, failsafe included
                 if self.rc_override.active:
                     self.vehicle.set_pilot_input(*self.rc_override.sticks(), full_gain=True)
                 else:
@@ -508,15 +505,16 @@ class GroundStation:
         if self.vehicle.mode == Mode.DEPTH_HOLD:
             # ArduSub's ALT_HOLD takes the altitude alone as the depth to hold (what scripts
             # written for a BlueROV2 send to "set target depth"); the rest is ignored there
-            if depth is None:
-                return []
-            if self.vehicle.depth_hold_target(depth):
-                return []
-            if not self.vehicle.armed:
-                return [_warning("Depth target: arm first")]
-            return [_warning(f"Depth target {depth:.1f} m outside 0..{self.limits.max_depth_m:g}")]
+            refused = None if depth is None else self.vehicle.depth_hold_target(depth)
+            return [] if refused is None else [_warning(refused)]
         yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else float(msg.yaw)
         return self._guided(Setpoint(depth_m=depth, yaw_rad=yaw), "SET_POSITION_TARGET_GLOBAL_INT")
+
+    def _pilot_heard(self, now_s: float) -> None:
+        """Pilot input arrived (MANUAL_CONTROL or RC_CHANNELS_OVERRIDE): the sticks' timeout and
+        the pilot-input failsafe count from now."""
+        self.pilot_last_s = now_s
+        self._pilot_armed_s = now_s if self.vehicle.armed else None
 
     def _once_per_period(self, kind: str, sends: list[Send], now_s: float) -> list[Send]:
         """A streamed setpoint's refusal: while the setpoints come as a stream (the last one of
@@ -542,17 +540,12 @@ class GroundStation:
         ALT_HOLD; the thrust is ignored, depth stays held); elsewhere refused with a text."""
         if not self._addressed(msg) or msg.type_mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
             return []
-        if self.vehicle.mode != Mode.DEPTH_HOLD:
-            return [_warning("SET_ATTITUDE_TARGET: only in DEPTH_HOLD")]
         try:
-            phi, theta, psi = euler_from_quaternion(tuple(msg.q))
+            angles = euler_from_quaternion(tuple(msg.q))
         except ValueError:
-            return [_warning("Attitude target: quaternion not a rotation")]
-        if self.vehicle.attitude_hold_target(phi, theta, psi):
-            return []
-        if not self.vehicle.armed:
-            return [_warning("Attitude target: arm first")]
-        return [_warning("Attitude target: roll or pitch beyond 45 deg")]
+            angles = (math.nan, math.nan, math.nan)  # refused by the vehicle as not a rotation
+        refused = self.vehicle.attitude_hold_target(*angles)
+        return [] if refused is None else [_warning(refused)]
 
     def _guided(self, sp: Setpoint, what: str) -> list[Send]:
         """Validate a guided target like a mission item; refusals are explained, never applied."""

@@ -99,10 +99,10 @@ def log_startup(
     signing: bool,
 ) -> None:
     """The start-up line of ``autopilot run`` (INFO); ``log_dir`` None: no .tlog."""
-    from autopilot.allocation import AXIS_NAMES, frame_axes
+    from autopilot.allocation import frame_axis_names
     from autopilot.gcs.commands import package_version
 
-    driven = frame_axes(config.thrusters, config.autopilot.low_priority_axes)
+    _, passive = frame_axis_names(config.thrusters, config.autopilot.low_priority_axes)
 
     log.info(
         "%s",
@@ -116,6 +116,6 @@ def log_startup(
             state_dir=state_dir,
             log_dir=log_dir,
             signing=signing,
-            passive_axes=tuple(a for a, d in zip(AXIS_NAMES, driven, strict=True) if not d),
+            passive_axes=passive,
         ),
     )

@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.allocation import axis_authority, frame_axes
+from autopilot.allocation import axis_authority, frame_axis_names
 from autopilot.campaign import (
     ATTITUDE_AXES,
     NOMINAL,
@@ -1064,13 +1064,12 @@ def cli(args: Any) -> int:
         print(f"autopilot: error: --controller: no search space for {args.controller}", file=sys.stderr)
         return 2
     axes = AXIS_SETS[args.axes]
-    driven = frame_axes(config.thrusters, config.autopilot.low_priority_axes)
-    passive = [a for a in axes if not driven[AXES.index(a)]]
+    driven, _ = frame_axis_names(config.thrusters, config.autopilot.low_priority_axes)
+    passive = [a for a in axes if a not in driven]
     if passive:
-        drives = " ".join(a for a, d in zip(AXES, driven, strict=True) if d)
         print(
             f"autopilot: error: --axes {args.axes}: {config.path} is a reduced frame whose thrusters"
-            f" drive {drives}, not {' '.join(passive)}: nothing to tune there",
+            f" drive {' '.join(driven)}, not {' '.join(passive)}: nothing to tune there",
             file=sys.stderr,
         )
         return 2

@@ -226,31 +226,36 @@ class Vehicle:
             return False
         return True
 
-    def depth_hold_target(self, depth_m: float) -> bool:
+    def depth_hold_target(self, depth_m: float) -> str | None:
         """A new depth to hold in DEPTH_HOLD (ArduSub: SET_POSITION_TARGET_GLOBAL_INT's altitude
-        in ALT_HOLD), reached at PILOT_SPEED_Z like a held throttle stick; False when not in
-        DEPTH_HOLD, not armed, or outside 0 … max depth."""
-        if self.mode != Mode.DEPTH_HOLD or not self.armed:
-            return False
+        in ALT_HOLD), reached at PILOT_SPEED_Z like a held throttle stick. None when taken, else
+        why not (≤ 50 characters, for a STATUSTEXT): not in DEPTH_HOLD, not armed, or outside
+        0 … max depth."""
+        if self.mode != Mode.DEPTH_HOLD:
+            return "Depth target: only in DEPTH_HOLD"
+        if not self.armed:
+            return "Depth target: arm first"
         if not (math.isfinite(depth_m) and 0.0 <= depth_m <= self.max_depth_m):
-            return False
+            return f"Depth target {depth_m:.1f} m outside 0..{self.max_depth_m:g}"
         self._hold_depth_target_m = float(depth_m)
-        return True
+        return None
 
-    def attitude_hold_target(self, phi: float, theta: float, psi: float) -> bool:
+    def attitude_hold_target(self, phi: float, theta: float, psi: float) -> str | None:
         """Roll, pitch and heading to hold in DEPTH_HOLD (ArduSub: SET_ATTITUDE_TARGET in
         ALT_HOLD), turned to at the trajectory's yaw rate. It wins over the yaw stick while it
         is fresh; :data:`ATTITUDE_TARGET_TIMEOUT_S` after the last one, roll and pitch return
-        to level and the heading stays. False when not in DEPTH_HOLD or not armed, or for an
-        angle beyond :data:`ATTITUDE_TARGET_MAX_TILT_RAD`."""
-        if self.mode != Mode.DEPTH_HOLD or not self.armed or self.last is None:
-            return False
+        to level and the heading stays. None when taken, else why not: not in DEPTH_HOLD, not
+        armed, an angle not finite or a tilt beyond :data:`ATTITUDE_TARGET_MAX_TILT_RAD`."""
+        if self.mode != Mode.DEPTH_HOLD:
+            return "SET_ATTITUDE_TARGET: only in DEPTH_HOLD"
+        if not self.armed or self.last is None:
+            return "Attitude target: arm first"
         if not all(math.isfinite(a) for a in (phi, theta, psi)):
-            return False
+            return "Attitude target: quaternion not a rotation"
         if max(abs(phi), abs(theta)) > ATTITUDE_TARGET_MAX_TILT_RAD:
-            return False
+            return "Attitude target: roll or pitch beyond 45 deg"
         self._attitude_target = (float(phi), float(theta), wrap_pi(float(psi)), self.last.time_s)
-        return True
+        return None
 
     def set_speed(self, speed_m_s: float | None) -> None:
         self._speed_m_s = speed_m_s
