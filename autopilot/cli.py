@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import functools
 import json
+import logging
 import math
 import os
 import signal
@@ -700,31 +701,53 @@ def _cmd_run(args: argparse.Namespace) -> int:
         stop = asyncio.Event()
         _install_stop(stop)
         notifier = Notifier()
-        async with service_parts(
-            config,
-            state_dir=state_dir,
-            gcs_links=links,
-            controller=args.controller,
-            mission=mission or None,
-            tlog_dir=log_dir,
-            record_tlog=not args.no_tlog,
-            firmware_tlog=args.tlog_firmware,
-            security=security,
-            warn_unsigned=True,
-        ) as parts:
-            tlogs = None if args.no_tlog else (log_dir or state_dir / "logs")
-            controller = parts.vehicle.core.controller_name
-            log_startup(config, controller, link_url, links, state_dir, tlogs, security.signing)
-            log_saved_differences(parts.store, config.path, state_dir)
-            options = FlightOptions(auto_arm=args.arm, stop_when_mission_done=args.exit_when_done)
-            await fly_service(parts, link_url, options, stop, notifier)
-            vehicle = parts.vehicle
+        current, items, first = config, mission or None, True
+        while True:
+            async with service_parts(
+                current,
+                state_dir=state_dir,
+                gcs_links=links,
+                controller=args.controller,
+                mission=items,
+                tlog_dir=log_dir,
+                record_tlog=not args.no_tlog,
+                firmware_tlog=args.tlog_firmware,
+                security=security,
+                warn_unsigned=True,
+            ) as parts:
+                parts.ground.restart_supported = True
+                tlogs = None if args.no_tlog else (log_dir or state_dir / "logs")
+                controller = parts.vehicle.core.controller_name
+                log_startup(current, controller, link_url, links, state_dir, tlogs, security.signing)
+                log_saved_differences(parts.store, current.path, state_dir)
+                # --arm is for the first start only: a restart asked for by a ground station comes
+                # back disarmed, as ArduSub does after a reboot
+                options = FlightOptions(
+                    auto_arm=args.arm and first, stop_when_mission_done=args.exit_when_done
+                )
+                restart = await fly_service(parts, link_url, options, stop, notifier)
+                vehicle = parts.vehicle
+            if not restart or stop.is_set():
+                break
+            # a restart reads the vehicle file and the saved parameters again and keeps the
+            # mission flown (the last one uploaded, or --mission's); links and key stay as started
+            current, items, first = _reread_vehicle(args.config, current), list(vehicle.mission), False
         if args.exit_when_done and vehicle.mission_finished:
             print(f"mission finished, items reached {vehicle.reached()}")
             _print_table(vehicle.recorder.result())
         return 0
 
     return eventloop.run(go())
+
+
+def _reread_vehicle(path: str, last: VehicleConfig) -> VehicleConfig:
+    """The vehicle file again for a restart; the one loaded before if it no longer loads (the
+    service must come back, and the journal says why it came back unchanged)."""
+    try:
+        return load_vehicle(path)
+    except ConfigError as exc:
+        logging.getLogger("autopilot.run").error("restart: %s; the file as loaded before is kept", exc)
+        return last
 
 
 def _cmd_mission(args: argparse.Namespace) -> int:

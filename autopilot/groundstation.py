@@ -187,6 +187,11 @@ class GroundStation:
         """loss and CRC-error rates of the firmware link, and its warning (autopilot.gcs.linkquality)."""
         self.commands_sent = 0
         """commands written to the firmware: one per :meth:`after_step`."""
+        self.restart_supported = False
+        """set by a composition root that restarts the service when asked (``autopilot run``)."""
+        self.restart_requested = False
+        """a ground station asked for a restart (PREFLIGHT_REBOOT_SHUTDOWN): the service ends
+        this run once the ACK is sent, and its composition root starts a new one."""
         self.gcs_last_s: float | None = None
         self.pilot_last_s: float | None = None
         self._told_s: dict[str, float] = {}
@@ -738,6 +743,15 @@ class GroundStation:
             return [home] if home is not None else []  # unknown home: MAV_RESULT_FAILED
         built = self.telemetry.build_all(msg_id, self.snapshot())
         return built or None
+
+    def request_restart(self) -> MavResult:
+        if not self.restart_supported:
+            self._say("Reboot: not here; restart the program", mav.MAV_SEVERITY_WARNING)
+            return MavResult.UNSUPPORTED
+        self.restart_requested = True
+        self._say("Restarting the autopilot", mav.MAV_SEVERITY_NOTICE)
+        log.warning("restart asked for by a ground station")
+        return MavResult.ACCEPTED
 
     def calibrate_pressure(self) -> MavResult:
         self.vehicle.calibrate_pressure()

@@ -203,8 +203,9 @@ async def fly_service(
     options: FlightOptions,
     stop: asyncio.Event,
     notifier: Notifier,
-) -> None:
-    """Pump the firmware link (reconnecting) until ``stop`` or the mission's end."""
+) -> bool:
+    """Pump the firmware link (reconnecting) until ``stop``, the mission's end or a ground
+    station's restart request; True for the last (the caller starts the service anew)."""
     pump: Any = None
 
     def opened(url: str) -> None:
@@ -236,4 +237,11 @@ async def fly_service(
                 with contextlib.suppress(asyncio.CancelledError):
                     await device_task
     finally:
-        notifier.notify("STOPPING=1")
+        if parts.ground.restart_requested:
+            # systemd's reload protocol: RELOADING=1 now, READY=1 from the next run
+            usec = time.clock_gettime_ns(time.CLOCK_MONOTONIC) // 1000
+            status = "STATUS=restarting (asked by a ground station)"
+            notifier.notify("RELOADING=1", f"MONOTONIC_USEC={usec}", status)
+        else:
+            notifier.notify("STOPPING=1")
+    return parts.ground.restart_requested

@@ -176,6 +176,9 @@ class FirmwarePump:
                 self.hub.send(self.ground.handle(msg, peer, self.clock()))
             except Exception:  # a bad message must never take the vehicle down
                 log.exception("handling %s from %s", msg.get_type(), peer)
+            if self.ground.restart_requested:
+                self.done.set()  # its ACK is sent: this run ends (neutral), the root starts anew
+                return
 
     async def _gcs_poll_loop(self) -> None:
         assert self.ground is not None and self.hub is not None

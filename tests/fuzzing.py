@@ -384,6 +384,7 @@ def gcs_templates() -> list[Any]:
         ),
         cmd(m.MAV_CMD_NAV_LOITER_UNLIM),
         cmd(m.MAV_CMD_DO_FLIGHTTERMINATION, 1),
+        cmd(m.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1),
         m.MAVLink_set_position_target_local_ned_message(
             0, t, c, m.MAV_FRAME_LOCAL_NED, 0b0000_1111_1111_1000, 0, 0, 0.4, 0, 0, 0, 0, 0, 0, 0.5, 0
         ),
@@ -461,7 +462,8 @@ def check_ground(gs: GroundStation, rated: VehicleLimits) -> str | None:
 
 def fingerprint(gs: GroundStation) -> tuple[Any, ...]:
     """The state a write changes: arming, mode, mission, parameters, home, the GCS failsafe's
-    clock, pilot input (RC overrides included), guided and DEPTH_HOLD targets and motor tests."""
+    clock, pilot input (RC overrides included), guided and DEPTH_HOLD targets, motor tests and a
+    restart request."""
     v = gs.vehicle
     traj = v.trajectory
     return (
@@ -482,6 +484,7 @@ def fingerprint(gs: GroundStation) -> tuple[Any, ...]:
         tuple(sorted(gs.rc_override.pwm_us.items())),
         v._hold_depth_target_m,
         v._attitude_target,
+        gs.restart_requested,
     )
 
 
@@ -512,6 +515,7 @@ class ClosedLoop:
         )
         ground = self._loop.flight.ground
         assert ground is not None
+        ground.restart_supported = True  # as `autopilot run`: a restart request is a state change
         self.ground: GroundStation = ground
 
     def _check(self, _flight: Lockstep, result: StepResult, now: float) -> None:

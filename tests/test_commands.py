@@ -103,7 +103,7 @@ def test_broadcast_is_for_us(handler: CommandHandler) -> None:
     assert result == MavResult.ACCEPTED
 
 
-@pytest.mark.parametrize("command", [179, 519, 246, 31000, 42424])
+@pytest.mark.parametrize("command", [179, 519, 243, 31000, 42424])
 def test_unknown_commands_unsupported_silently(handler: CommandHandler, command: int) -> None:
     result, before, _, after = answer(handler, long(command, 1, 2, 3))
     assert result == MavResult.UNSUPPORTED and before == [] and after == []
@@ -238,6 +238,47 @@ def test_flight_termination_disarms_at_once(handler: CommandHandler, vehicle: In
     result, before, _, _ = answer(handler, long(term, 1.0))
     assert result == MavResult.ACCEPTED and not vehicle.armed
     assert texts(before) == ["Flight termination: disarmed"]
+
+
+REBOOT = mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN
+
+
+def test_reboot_restarts_the_autopilot_only_when_disarmed(
+    handler: CommandHandler, vehicle: InMemoryVehicle
+) -> None:
+    vehicle.armed = True
+    result, before, _, _ = answer(handler, long(REBOOT, 1))
+    assert result == MavResult.FAILED and texts(before) == ["Reboot: disarm first"]
+    assert vehicle.calls == []
+    vehicle.armed = False
+    assert answer(handler, long(REBOOT, 1), now_s=10.0)[0] == MavResult.ACCEPTED
+    assert vehicle.calls == [("request_restart", None)]
+    vehicle.result = MavResult.UNSUPPORTED  # a program that cannot restart itself says so
+    assert answer(handler, long(REBOOT, 1), now_s=20.0)[0] == MavResult.UNSUPPORTED
+
+
+@pytest.mark.parametrize(
+    ("params", "result", "text"),
+    [
+        ((0, 0), MavResult.ACCEPTED, None),  # "do nothing" for both
+        ((2,), MavResult.UNSUPPORTED, "Reboot: no shutdown; stop the topside service"),
+        ((3,), MavResult.UNSUPPORTED, "Reboot: no bootloader on a topside autopilot"),
+        ((4,), MavResult.UNSUPPORTED, "Reboot: param1 4, expected 1 (restart)"),
+        ((0, 1), MavResult.UNSUPPORTED, "Reboot: no onboard computer of ours to restart"),
+        ((1, 1), MavResult.UNSUPPORTED, "Reboot: no onboard computer of ours to restart"),
+        ((NAN,), MavResult.DENIED, "PREFLIGHT_REBOOT_SHUTDOWN: param1 is not a number"),
+    ],
+)
+def test_reboot_forms_that_are_not_a_restart(
+    handler: CommandHandler,
+    vehicle: InMemoryVehicle,
+    params: tuple[float, ...],
+    result: MavResult,
+    text: str | None,
+) -> None:
+    got, before, _, _ = answer(handler, long(REBOOT, *params))
+    assert got == result and texts(before) == ([] if text is None else [text])
+    assert vehicle.calls == []
 
 
 # --------------------------------------------------------------------------- mission start

@@ -426,6 +426,17 @@ def test_surface_mode_and_manual_surge(service: Service) -> None:
     assert servo.servo1_raw > 1525 and servo.servo2_raw > 1525  # beyond the thrusters' deadband
 
 
+def test_reboot_is_refused_by_sim_with_the_reason(service: Service) -> None:
+    """`autopilot sim` owns its SITL and a throw-away state: QGC's "Reboot Vehicle" is answered
+    UNSUPPORTED with why (`autopilot run` restarts: tests/test_run_service.py)."""
+    c = service.client
+    c.send("command_long", VEHICLE_SYSTEM, 1, mav.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0, 0, 0, 0)
+    got = c.collect(["STATUSTEXT", "COMMAND_ACK"], lambda m: m.get_type() == "COMMAND_ACK", 5.0)
+    assert got[-1].result == mav.MAV_RESULT_UNSUPPORTED
+    assert "Reboot: not here; restart the program" in [m.text for m in got[:-1]]
+    c.wait_for("HEARTBEAT", None, 5.0)  # still serving
+
+
 # --------------------------------------------------------------------------- 7. motor test
 
 

@@ -213,6 +213,11 @@ class VehicleControl(Protocol):
         the final COMMAND_ACK goes to ``peer`` when it ends; TEMPORARILY_REJECTED if one runs."""
         ...
 
+    def request_restart(self) -> MavResult:
+        """Restart the service once this command's ACK is out (disarmed: the handler checked):
+        ACCEPTED, or UNSUPPORTED where the program cannot restart itself."""
+        ...
+
 
 # --------------------------------------------------------------------------- AUTOPILOT_VERSION
 
@@ -413,6 +418,7 @@ class CommandHandler:
             mavlink.MAV_CMD_NAV_LAND: self._surface,
             mavlink.MAV_CMD_NAV_LOITER_UNLIM: self._loiter,
             mavlink.MAV_CMD_DO_FLIGHTTERMINATION: self._terminate,
+            mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
         }
 
     # ----------------------------------------------------------------------- entry point
@@ -732,6 +738,26 @@ class CommandHandler:
             return _Reply(MavResult.UNSUPPORTED, [_text("Calibration: pressure (p3 1) or accel (p5 4)")])
         return _Reply(_result(self.vehicle.calibrate_pressure()))
 
+    def _reboot(self, cmd: _Command, peer: Peer) -> _Reply:
+        """PREFLIGHT_REBOOT_SHUTDOWN, ArduPilot's way: param1 1 restarts the autopilot (here the
+        service on the topside computer: the vehicle file and the saved parameters are read again,
+        e.g. SYSID_THISMAV), refused while armed; anything else is UNSUPPORTED (param1 2 shutdown,
+        3 bootloader, param2 the onboard computer), with the reason for what QGC's menus send."""
+        autopilot, computer = cmd.finite(1), cmd.finite(2)
+        if autopilot == 0.0 and computer == 0.0:
+            return _Reply(MavResult.ACCEPTED)  # "do nothing" for both
+        if computer != 0.0:
+            return _Reply(MavResult.UNSUPPORTED, [_text("Reboot: no onboard computer of ours to restart")])
+        if autopilot != 1.0:
+            why = {
+                2.0: "Reboot: no shutdown; stop the topside service",
+                3.0: "Reboot: no bootloader on a topside autopilot",
+            }.get(autopilot, f"Reboot: param1 {autopilot:g}, expected 1 (restart)")
+            return _Reply(MavResult.UNSUPPORTED, [_text(why)])
+        if self.vehicle.facts().armed:
+            return _Reply(MavResult.FAILED, [_text("Reboot: disarm first", MAV_SEVERITY_CRITICAL)])
+        return _Reply(_result(self.vehicle.request_restart()))
+
     # ----------------------------------------------------------------------- messages on request
 
     def _message_reply(self, messages: list[MAVLinkMessage] | None, to: Peer | None) -> _Reply:
@@ -903,3 +929,6 @@ class InMemoryVehicle:
     def start_accel_calibration(self, peer: Peer) -> MavResult:
         self._record("start_accel_calibration")
         return MavResult.IN_PROGRESS
+
+    def request_restart(self) -> MavResult:
+        return self._record("request_restart")

@@ -247,6 +247,12 @@ class _Link:
 class _UdpProtocol(asyncio.DatagramProtocol):
     def __init__(self, link: _UdpLink) -> None:
         self._link = link
+        self.closed = asyncio.get_running_loop().create_future()
+        """done once the socket is closed (``transport.close`` only schedules it)."""
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if not self.closed.done():
+            self.closed.set_result(None)
 
     def datagram_received(self, data: bytes, addr: Any) -> None:
         self._link.datagram(data, addr)
@@ -260,6 +266,7 @@ class _UdpLink(_Link):
         super().__init__(hub, spec, url)
         self.connected = spec.kind == "udpout"
         self.transport: asyncio.DatagramTransport | None = None
+        self._protocol: _UdpProtocol | None = None
         self._by_addr: dict[Any, _UdpChannel] = {}
 
     async def start(self) -> None:
@@ -267,13 +274,13 @@ class _UdpLink(_Link):
         assert self.spec.host is not None and self.spec.port is not None
         address = (self.spec.host, self.spec.port)
         if self.connected:
-            self.transport, _ = await loop.create_datagram_endpoint(
+            self.transport, self._protocol = await loop.create_datagram_endpoint(
                 lambda: _UdpProtocol(self), remote_addr=address
             )
             target = self._by_addr[address] = _UdpChannel(self, address)  # sent to before anyone answers
             target.trusted = True  # a configured target: never evicted
         else:
-            self.transport, _ = await loop.create_datagram_endpoint(
+            self.transport, self._protocol = await loop.create_datagram_endpoint(
                 lambda: _UdpProtocol(self), local_addr=address
             )
             host, port = self.transport.get_extra_info("sockname")[:2]
@@ -328,6 +335,9 @@ class _UdpLink(_Link):
             self.transport.close()
         for channel in list(self._by_addr.values()):
             self.channel_closed(channel)
+        if self._protocol is not None:
+            # the port is free once this returns: a restarted service binds it again at once
+            await asyncio.wait_for(asyncio.shield(self._protocol.closed), 1.0)
         self._by_addr.clear()
 
 
