@@ -337,7 +337,8 @@ class _UdpLink(_Link):
             self.channel_closed(channel)
         if self._protocol is not None:
             # the port is free once this returns: a restarted service binds it again at once
-            await asyncio.wait_for(asyncio.shield(self._protocol.closed), 1.0)
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(asyncio.shield(self._protocol.closed), 1.0)
         self._by_addr.clear()
 
 
