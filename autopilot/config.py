@@ -216,6 +216,8 @@ class RaciAxisParams(RacAxisParams):
     Gamma_b: float = 0.0  # Γb, bias adaptation rate (τ unit per unit σ per s)
     bias_max: float = 0.0  # d_max, bound of |d̂| (τ unit)
     leak: float = 0.0  # ρ, leakage rate of Λ towards λ (1/s)
+    sigma_fast: float = 0.0  # σ_f, |σ| beyond which Λ also grows at Γ_f, saturated or not (0: off)
+    Gamma_fast: float = 0.0  # Γ_f, that growth rate (τ unit per unit σ per s)
 
 
 @dataclass(frozen=True)
@@ -677,6 +679,8 @@ def _raci(a: _Reader) -> RaciAxisParams:
         Gamma_b=a.number("Gamma_b", 0.0, lo=0),
         bias_max=a.number("bias_max", 0.0, lo=0),
         leak=a.number("leak", 0.0, lo=0),
+        sigma_fast=a.number("sigma_fast", 0.0, lo=0),
+        Gamma_fast=a.number("Gamma_fast", 0.0, lo=0),
     )
 
 

@@ -164,6 +164,9 @@ SPACES["raci"] = {
     **SPACES["rac"],
     "Gamma_b": (0.05, 100.0, True, "A"),
     "leak": (0.005, 5.0, True, "1"),
+    # the two-rate adaptation: beyond |σ| = σf (a push, far outside the noise) Λ grows at Γf too
+    "sigma_fast": (0.02, 2.0, True, "1"),
+    "Gamma_fast": (0.5, 2000.0, True, "A"),
 }
 ATTITUDE_SPACES: dict[str, Space] = {
     # ArduSub's attitude is its angle P (ATC_ANG_RLL_P, default 6) feeding a rate PID

@@ -92,6 +92,40 @@ def test_leakage_brings_lambda_back_to_its_floor_once_sigma_is_small() -> None:
     assert rac.Lambda[Z] == rac_high  # the paper's law keeps it for ever: the finding this fixes
 
 
+def test_far_outside_the_surface_lambda_grows_fast_even_saturated() -> None:
+    """The two-rate adaptation: beyond σf, Λ̇ gains Γf (|σ| − σf) and (14) is not frozen by the
+    saturation flag (a push, not windup), up to Λ*; inside σf it is RAC's (14) exactly."""
+    c = raci(Gamma=200.0, sigma_fast=0.5, Gamma_fast=1000.0, Lambda_max=100.0)
+    step(c, 0.5, 0.0, sat=True)  # σ = 1.0, Λ at its floor: (14)'s γ would be frozen; both grow
+    assert c.Lambda[Z] == pytest.approx(3.0 + (0.15 + 1000.0 * (1.0 - 0.5)) * DT)
+    lam = c.Lambda[Z]
+    step(c, 0.5, 0.0, sat=True)  # above the floor: Γ|σ| sgn(|σ| − μ), not frozen, plus Γf
+    slow = 200.0 * 1.0 * math.tanh((1.0 - 0.01) / 0.0025)
+    assert c.Lambda[Z] == pytest.approx(lam + (slow + 1000.0 * (1.0 - 0.5)) * DT)
+    for _ in range(10):
+        step(c, 0.5, 0.0, sat=True)
+    assert c.Lambda[Z] == 100.0  # never past Λ*
+    # inside σf, saturated: frozen as RAC's anti-windup, and the same as without the branch
+    a, b = raci(Gamma=200.0), raci(Gamma=200.0, sigma_fast=0.5, Gamma_fast=1000.0)
+    for e, sat in ((0.2, True), (0.2, False), (-0.1, True), (0.0, False)):  # |σ| ≤ 0.4 < σf
+        assert step(a, e, 0.0, sat=sat) == step(b, e, 0.0, sat=sat)
+        assert a.Lambda == b.Lambda
+    # off unless both are set; live tuning turns it on and off
+    off = raci(Gamma=200.0, sigma_fast=0.5)
+    step(off, 0.5, 0.0, sat=True)
+    assert off.Lambda[Z] == 3.0
+    off.set_axis_params(
+        "z", RaciAxisParams(**{**BASE, "Gamma": 200.0, "sigma_fast": 0.5, "Gamma_fast": 100.0})
+    )
+    step(off, 0.5, 0.0, sat=True)
+    assert off.Lambda[Z] > 3.0
+    step(off, 0.5, 0.0, sat=False)
+    step(off, float("nan"), 0.0, sat=True)  # NaN: not fast, and nothing moves
+    held = off.Lambda[Z]
+    step(off, float("nan"), 0.0, sat=True)
+    assert off.Lambda[Z] == held
+
+
 def test_against_a_constant_disturbance_the_error_vanishes_and_lambda_leaves_its_bound() -> None:
     """A unit mass on a line with a constant push d: RAC keeps a steady offset with Λ at Λ*;
     RACI's bias takes d and σ → 0 (the 1-DOF version of 'Λ sits at its bound')."""

@@ -57,14 +57,21 @@ class RaciController(RacController):
     def __init__(self, params: dict[str, RaciAxisParams], active: Sequence[bool]) -> None:
         self.bias: list[float] = [0.0] * N_AXES
         """d̂_i, the adaptive bias (same unit as τ_i)."""
+        self._fast_params: dict[int, RaciAxisParams] = {}
+        """the axes with a fast growth (Γf > 0 and σf > 0), and their parameters."""
         super().__init__(params, active)  # type: ignore[arg-type]
+        for i, p in enumerate(self._params):
+            if p is not None:
+                self._index_fast(i, p)  # type: ignore[arg-type]
 
     def _validate(self, axis: str, params: object) -> None:
         super()._validate(axis, params)
-        check_params(axis, params, RaciAxisParams, positive=(), nonneg=("Gamma_b", "bias_max", "leak"))
+        nonneg = ("Gamma_b", "bias_max", "leak", "sigma_fast", "Gamma_fast")
+        check_params(axis, params, RaciAxisParams, positive=(), nonneg=nonneg)
 
     def _on_params(self, i: int, params: RaciAxisParams) -> None:  # type: ignore[override]
         super()._on_params(i, params)
+        self._index_fast(i, params)
         lim = params.bias_max
         self.bias[i] = max(-lim, min(lim, self.bias[i]))
 
@@ -75,7 +82,12 @@ class RaciController(RacController):
     def update_lists(
         self, ev: list[float], edv: list[float], eta: Sequence[float], dt_s: float, sat: list[bool]
     ) -> list[float]:
-        """RAC's τ and Λ update, then the bias and the leakage (explicit Euler, gains before)."""
+        """RAC's τ and Λ update, then the bias, the fast growth and the leakage (explicit Euler,
+        gains before)."""
+        fast = self._fast_axes(ev, edv)
+        if fast:
+            # far outside the surface the saturation is the push, not windup: (14) grows as well
+            sat = [s and i not in fast for i, s in enumerate(sat)]
         out = super().update_lists(ev, edv, eta, dt_s, sat)
         dt = float(dt_s)
         dt_ok = math.isfinite(dt)
@@ -95,10 +107,27 @@ class RaciController(RacController):
             s = self.sigma[i]
             # no conditional freeze while saturated: the clamp |d̂| ≤ d_max bounds the windup
             bias[i] = max(-p.bias_max, min(p.bias_max, d_hat + p.Gamma_b * s * dt))
+            if i in fast:
+                # two-rate adaptation: Λ̇ += Γf (|σ| − σf) beyond σf, up to Λ*
+                Lambda[i] = min(p.Lambda_max, Lambda[i] + p.Gamma_fast * (abs(s) - p.sigma_fast) * dt)
             if p.leak > 0.0 and Lambda[i] > p.lambda_min:
                 # leakage towards λ (σ-modification), never through the floor
                 Lambda[i] = max(p.lambda_min, Lambda[i] - p.leak * (Lambda[i] - p.lambda_min) * dt)
         return out
+
+    def _index_fast(self, i: int, params: RaciAxisParams) -> None:
+        if params.Gamma_fast > 0.0 and params.sigma_fast > 0.0:
+            self._fast_params[i] = params
+        else:
+            self._fast_params.pop(i, None)
+
+    def _fast_axes(self, ev: list[float], edv: list[float]) -> tuple[int, ...]:
+        """The axes whose |σ| (eq. 12, from this step's errors) is beyond their σf."""
+        fast: tuple[int, ...] = ()
+        for i, p in self._fast_params.items():
+            if self._active[i] and abs(edv[i] + p.beta * ev[i]) > p.sigma_fast:  # NaN: not fast
+                fast += (i,)
+        return fast
 
     def telemetry(self) -> dict[str, np.ndarray]:
         out = super().telemetry()

@@ -188,8 +188,16 @@ RAC_FIELDS: Mapping[str, str] = {
 }
 """RacAxisParams field → parameter suffix (``RAC_<AX>_<suffix>``)."""
 
-RACI_FIELDS: Mapping[str, str] = {**RAC_FIELDS, "Gamma_b": "GAMB", "bias_max": "BMAX", "leak": "LEAK"}
-"""RaciAxisParams field → suffix (``RCI_<AX>_<suffix>``): the RAC's, plus bias and leakage."""
+RACI_FIELDS: Mapping[str, str] = {
+    **RAC_FIELDS,
+    "Gamma_b": "GAMB",
+    "bias_max": "BMAX",
+    "leak": "LEAK",
+    "sigma_fast": "SFST",
+    "Gamma_fast": "GFST",
+}
+"""RaciAxisParams field → suffix (``RCI_<AX>_<suffix>``): the RAC's, plus bias, leakage and the
+fast growth of Λ far outside the surface."""
 
 PID_FIELDS: Mapping[str, str] = {"kp": "KP", "ki": "KI", "kd": "KD", "i_max": "IMAX"}
 NPDGB_FIELDS: Mapping[str, str] = {"kp": "KP", "kd": "KD", "sat_p": "SATP", "sat_d": "SATD"}
@@ -425,7 +433,8 @@ def _rac_specs(axis: str, p: RacAxisParams) -> list[ParamSpec]:
 
 def _raci_specs(axis: str, p: RaciAxisParams) -> list[ParamSpec]:
     """The RAC's parameters under ``RCI_``, then the adaptive bias and the leakage."""
-    tau = "N·m" if axis in _ROTATION else "N"
+    rot = axis in _ROTATION
+    tau, err, sig = ("N·m", "rad", "rad/s") if rot else ("N", "m", "m/s")
     a = axis
     code = AXIS_CODES[a]
     rac = [
@@ -437,6 +446,17 @@ def _raci_specs(axis: str, p: RaciAxisParams) -> list[ParamSpec]:
         _real(f"RCI_{code}_GAMB", p.Gamma_b, 0.0, 100000.0, f"{tau}/s", f"RACI {a}: bias adaptation rate Γb"),
         _real(f"RCI_{code}_BMAX", p.bias_max, 0.0, 5000.0, tau, f"RACI {a}: bound of the adaptive bias |d̂|"),
         _real(f"RCI_{code}_LEAK", p.leak, 0.0, 100.0, "1/s", f"RACI {a}: leakage rate ρ of Λ towards λ"),
+        _real(
+            f"RCI_{code}_SFST",
+            p.sigma_fast,
+            0.0,
+            100.0,
+            sig,
+            f"RACI {a}: |σ| beyond which Λ grows fast (0 off)",
+        ),
+        _real(
+            f"RCI_{code}_GFST", p.Gamma_fast, 0.0, 1e6, f"{tau}/{err}", f"RACI {a}: fast growth rate Γf of Λ"
+        ),
     ]
 
 
