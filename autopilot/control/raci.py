@@ -15,6 +15,7 @@ and a leakage that returns Λ to its floor once the transient is over::
     σ   = ė + β e                                             (12)
     τ_i = Λ_i tanh(σ0_i σ_i) + d̂_i                            (13) + bias
     Λ̇_i = [eq. (14)] − ρ_i (Λ_i − λ_i)                        (14) + leakage, Λ_i > λ_i
+        + Γf_i (|σ_i| − σf_i)   while |σ_i| > σf_i            two-rate adaptation, Λ_i ≤ Λ*_i
     d̂̇_i = Γb_i σ_i,   |d̂_i| ≤ d_max,i                        bias adaptation
 
 At equilibrium d̂ = d and σ = 0, so e → 0 and Λ leaves its bound: it rises under a push (|σ| > μ)
@@ -34,7 +35,14 @@ Implementation choices, beyond RAC's (autopilot.control.rac):
   holdable plants of the *training* family 0.0150 → 0.0096 m (paper reference), 0.0145 →
   0.0094 m (S2), 0.1425 → 0.1291 m (S1-C1) with the same gains (docs/control.md);
 - the leakage acts only above the floor and never takes Λ below λ;
-- ``Gamma_b = 0`` and ``leak = 0`` give back the paper's law exactly (tested).
+- the two-rate adaptation (``sigma_fast`` σf, ``Gamma_fast`` Γf; off while either is 0): a
+  sliding variable far outside the surface (|σ| > σf, a push, well beyond the noise the slow
+  rate Γ is chosen for) raises Λ at the fast rate too, and (14)'s saturation freeze does not
+  apply there: against a push the thrusters are saturated by the push, not by a Λ that winds
+  up, and Λ* bounds it. The slow rate can then stay low for the noise of a quiet hold, which is
+  what kept Λ low under S1-C1's pushes (docs/results.md, "Where RACI loses S1-C1"); the leakage
+  brings Λ back once the push is over;
+- ``Gamma_b = 0``, ``leak = 0`` and ``Gamma_fast = 0`` give back the paper's law exactly (tested).
 """
 
 from __future__ import annotations
