@@ -281,6 +281,12 @@ def _robustness_commands(sub: Any) -> None:
     tu.add_argument("--apply", action="store_true", help="write the tuned gains into the vehicle file")
     tu.add_argument("--doc", metavar="PATH", help="regenerate this tuning doc from every record in --out")
     tu.add_argument(
+        "--gains",
+        metavar="LIST",
+        help="search only these gains (comma-separated), the others kept at the vehicle file's: a"
+        " stage from tuned gains (default: every gain of the law)",
+    )
+    tu.add_argument(
         "--from-scratch",
         action="store_true",
         help="do not make the vehicle file's gains the first trial of a new study",

@@ -180,6 +180,8 @@ ATTITUDE_SPACES: dict[str, Space] = {
     },
 }
 """Roll and pitch spaces where the law's structure differs there; the others use SPACES."""
+OFF_AT_TOP = frozenset({"sigma_fast"})
+"""Gains that are off at 0 and, on their log range, as good as off at its top (see file_start)."""
 FIXED = {"raci": {"bias_max": ("A", 1.0)}}
 """Bounds that are physics, not gains: |d̂| ≤ the axis' authority."""
 
@@ -220,7 +222,8 @@ def file_start(
     and does not sit on an edge: a retune may keep it (``_keep_or_replace``). A gain the file has
     at 0 on a log range (Leonard's hand-set roll and pitch PID had no integral) cannot be drawn:
     it starts at the bottom of its range, the nearest gain the search can give (and that range
-    widens beneath it, as for any file gain on an edge)."""
+    widens beneath it, as for any file gain on an edge); a threshold in ``OFF_AT_TOP`` starts at
+    the top instead, where it is as off as at 0."""
     params = getattr(config.autopilot, controller).get(axis)
     if params is None:
         raise TuneError(f"{config.path}: no {controller} gains for axis {axis} to start the search from")
@@ -228,7 +231,9 @@ def file_start(
     for name, b in bounds.items():
         v = float(getattr(params, name))
         if b.log and v <= 0.0:
-            v = b.low
+            # a threshold that is off at 0 is off at the top of its range too (RACI's σf: no |σ|
+            # reaches it), so the first trial is the file's law; any other gain starts at the bottom
+            v = b.high if name in OFF_AT_TOP else b.low
         side = "low" if v < b.low else "high" if v > b.high else on_edge(v, b)
         if side == "low":
             b.low = v / WIDEN
@@ -300,6 +305,27 @@ def _suggest(trial: Any, bounds: Mapping[str, Bounds]) -> dict[str, float]:
     return {n: trial.suggest_float(n, b.low, b.high, log=b.log) for n, b in bounds.items()}
 
 
+def _kept_gains(
+    controller: str, config: VehicleConfig, axis: str, only: Sequence[str] | None
+) -> dict[str, float]:
+    """The file's value of each gain of the law's space that a ``--gains`` search leaves alone."""
+    if not only:
+        return {}
+    params = getattr(config.autopilot, controller)[axis]
+    return {n: float(getattr(params, n)) for n in SPACES[controller] if n not in only}
+
+
+def gain_names_error(controller: str, names: Sequence[str]) -> str | None:
+    """Why ``--gains`` cannot be searched for ``controller`` (None: it can)."""
+    unknown = [n for n in names if n not in SPACES.get(controller, {})]
+    if not names or unknown:
+        return (
+            f"--gains {','.join(names)}: expected gains of {controller}'s search space "
+            f"({', '.join(SPACES.get(controller, {}))})"
+        )
+    return None
+
+
 def _full_gains(
     controller: str, config: VehicleConfig, axis: str, values: Mapping[str, float]
 ) -> dict[str, float]:
@@ -354,8 +380,12 @@ def _search(
     start_from_file: bool = True,
     previous: Mapping[str, Any] | None = None,
     pool: Any = None,
+    only: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The search itself, on ``pool`` (local) or at ``scheduler`` (Dask).
+
+    ``only``: search just these gains of each axis, the others kept at the vehicle file's (a
+    stage from tuned gains, e.g. a law's new parameters; ``--gains``).
 
     ``start_from_file``: a new study's first trial is the vehicle file's gains for the law
     (:func:`file_start`), so that a search never ends worse than what the file had.
@@ -424,6 +454,8 @@ def _search(
         }
         if (controller, a) in LAMBDA_AT_MAX_SHARE:
             settings["lambda_at_max_share"] = LAMBDA_AT_MAX_SHARE[(controller, a)]
+        if only:
+            settings["gains"] = sorted(only)
         if others:
             settings["other_axes_tolerance"] = OTHER_AXES_TOLERANCE
         old = study.user_attrs.get("settings")
@@ -440,6 +472,8 @@ def _search(
                 "finished trial: give --trials N, or the --storage of an earlier search"
             )
         bounds = space_for(controller, config, a)
+        if only:
+            bounds = {n: b for n, b in bounds.items() if n in only}
         resumed_bounds(study, bounds)
         if start_from_file and not study.trials:
             study.enqueue_trial(file_start(controller, config, a, bounds))
@@ -479,6 +513,10 @@ def _search(
         mean_e = float(np.mean([float(r[f"{st.axis}_energy"]) for r in mine]))
         mean_cap = float(np.mean([run_energy_cap(config, st.axis, r) for r in mine]))
         return sum(p90s.values()), mean_e, mean_e / mean_cap - 1.0, p90s
+
+    def gains_of(a: str, params: Mapping[str, float]) -> dict[str, float]:
+        """A trial's gains for the record: with the file's for what ``only`` leaves alone."""
+        return _full_gains(controller, config, a, {**_kept_gains(controller, config, a, only), **params})
 
     def run_round(n_trials: int, label: str) -> None:
         bar = None
@@ -565,7 +603,7 @@ def _search(
             raise TuneError(
                 f"no trial met the energy budget{also} for axis {a}; run more --trials (the study resumes)"
             )
-        result_gains[a] = _full_gains(controller, config, a, best.params)
+        result_gains[a] = gains_of(a, best.params)
         axes_record[a] = {
             "score": best.value,
             "energy": best.user_attrs["energy"],
@@ -620,7 +658,7 @@ def _search(
                 differ[a] = start
         start_check: dict[str, dict[str, Any]] = {}
         if differ:
-            start_gains = {a: _full_gains(controller, config, a, t.params) for a, t in differ.items()}
+            start_gains = {a: gains_of(a, t.params) for a, t in differ.items()}
             # every differing axis' file gains in one set of flights (z and yaw are nearly
             # decoupled, as in the search itself); each axis then chooses on its own score
             start_check = checked({**result_gains, **start_gains})
@@ -661,6 +699,7 @@ def _search(
         + " (widening rounds included)"
         + (", the first the vehicle file's gains" if start_from_file else ""),
         "widened": widened,
+        **({"searched": sorted(only)} if only else {}),
         "gains": result_gains,
         "axes": axes_record,
         **({"other_axes": other_axes} if other_axes else {}),
@@ -996,6 +1035,8 @@ def tuning_doc(records: Sequence[Mapping[str, Any]]) -> str:
                 b = a["bounds"].get(name)
                 if b:
                     rng = f"{_fmt(b[0])} – {_fmt(b[1])}{' (log)' if b[2] else ''}"
+                elif rec.get("searched") and name in SPACES.get(rec["controller"], {}):
+                    rng = "kept (this stage searched only " + ", ".join(rec["searched"]) + ")"
                 else:  # a record from before Λ(0) was searched had it tied to λ
                     rng = "tied to λ" if name == "Lambda0" else "fixed"
                 edge = a["edges"].get(name) or ""
@@ -1076,6 +1117,10 @@ def cli(args: Any) -> int:
             file=sys.stderr,
         )
         return 2
+    only = [n.strip() for n in args.gains.split(",") if n.strip()] if args.gains else None
+    if only is not None and (why := gain_names_error(args.controller, only)) is not None:
+        print(f"autopilot: error: {why}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     try:
         ensure_dir("--out", out)
@@ -1112,6 +1157,7 @@ def cli(args: Any) -> int:
             start_from_file=not args.from_scratch,
             axes=axes,
             previous=previous,
+            only=only,
         )
     except TuneError as exc:
         print(f"autopilot: error: {exc}", file=sys.stderr)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -29,6 +31,7 @@ from autopilot.tune import (
     apply_to_vehicle_file,
     carried_reference,
     file_start,
+    gain_names_error,
     gains_block,
     lower_of,
     on_edge,
@@ -463,6 +466,42 @@ def test_a_gain_the_file_has_off_starts_at_the_bottom_of_its_log_range() -> None
     # drawable, and off its edge like any file gain on one: the range widened beneath it, not to 0
     assert start["ki"] == low and bounds["ki"].low == pytest.approx(low / 3.0)
     assert start["kp"] == no_integral.autopilot.pid["roll"].kp
+
+
+def test_a_threshold_the_file_has_off_starts_at_the_top_where_it_stays_off() -> None:
+    bounds = space_for("raci", LEONARD, "z")
+    high = bounds["sigma_fast"].high
+    start = file_start("raci", LEONARD, "z", bounds)
+    assert LEONARD.autopilot.raci["z"].sigma_fast == 0.0  # off in the file
+    assert start["sigma_fast"] == high and bounds["sigma_fast"].high == pytest.approx(3.0 * high)
+    assert start["Gamma_fast"] == bounds["Gamma_fast"].low * 3.0  # the bottom, widened beneath
+
+
+def test_a_stage_searches_only_the_gains_named_and_keeps_the_others(tmp_path: Path) -> None:
+    """``--gains``: a search from tuned gains over a law's new parameters; the record says which
+    were searched and carries the file's others, which its gains block keeps."""
+    only = ("sigma_fast", "Gamma_fast", "Lambda_max")
+    record = tune(
+        LEONARD, "raci", FAMILY, trials=2, plants=1, storage=None, workers=1, progress=False, only=only
+    )
+    assert record["searched"] == sorted(only)
+    for axis in ("z", "yaw"):
+        assert set(record["axes"][axis]["bounds"]) == set(only)
+        file_gains = LEONARD.autopilot.raci[axis]
+        for name in ("beta", "Gamma", "Gamma_b", "leak", "Lambda0"):
+            assert record["gains"][axis][name] == getattr(file_gains, name)
+    assert "kept (this stage searched only Gamma_fast, Lambda_max, sigma_fast)" in tuning_doc([record])
+    assert gain_names_error("raci", ["sigma_fast"]) is None
+    assert "expected gains of pid's search space (kp, ki, kd, i_max)" in (
+        gain_names_error("pid", ["beta"]) or ""
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "autopilot.cli", "tune", "--controller", "pid", "--gains", "kp,nope",
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "--gains kp,nope: expected gains of pid's" in proc.stderr, proc.stderr
+    assert not (tmp_path / "out" / "optuna.sqlite3").exists()  # refused before any search
 
 
 def test_the_attitude_record_is_its_own_file_and_the_cli_offers_both_axis_sets(tmp_path: Path) -> None:
