@@ -529,9 +529,8 @@ def _search(
                 bar = None
         for _ in range(n_trials):
             asked = {a: st.study.ask() for a, st in studies.items()}
-            gains = {
-                a: _full_gains(controller, config, a, _suggest(asked[a], studies[a].bounds)) for a in studies
-            }
+            # with the kept gains: λ ≤ Λ* and Λ(0) ≤ Λ* hold for a drawn Λ* under the file's λ too
+            gains = {a: gains_of(a, _suggest(asked[a], studies[a].bounds)) for a in studies}
             cfg = with_gains(config, controller, gains)
             rows = list(run_tasks(tasks_for(cfg, train, False), scheduler=scheduler, pool=pool))
             for a, st in studies.items():

@@ -26,6 +26,7 @@ from autopilot.tune import (
     _feasible,
     _full_gains,
     _keep_or_replace,
+    _kept_gains,
     _lambda_at_max,
     _start_trial,
     apply_to_vehicle_file,
@@ -491,6 +492,10 @@ def test_a_stage_searches_only_the_gains_named_and_keeps_the_others(tmp_path: Pa
         for name in ("beta", "Gamma", "Gamma_b", "leak", "Lambda0"):
             assert record["gains"][axis][name] == getattr(file_gains, name)
     assert "kept (this stage searched only Gamma_fast, Lambda_max, sigma_fast)" in tuning_doc([record])
+    # a drawn Λ* under the file's λ lowers the kept λ and Λ(0) to it (Remark 2), as in a full search
+    kept = _kept_gains("raci", LEONARD, "yaw", only)
+    low = _full_gains("raci", LEONARD, "yaw", {**kept, "Lambda_max": 1.0})
+    assert LEONARD.autopilot.raci["yaw"].lambda_min > 1.0 and low["lambda_min"] == low["Lambda0"] == 1.0
     assert gain_names_error("raci", ["sigma_fast"]) is None
     assert "expected gains of pid's search space (kp, ki, kd, i_max)" in (
         gain_names_error("pid", ["beta"]) or ""
