@@ -708,6 +708,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _install_stop(stop)
         notifier = Notifier()
         current, items, first = config, mission or None, True
+        surface_pa: float | None = None
         while True:
             async with service_parts(
                 current,
@@ -722,6 +723,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 warn_unsigned=True,
             ) as parts:
                 parts.ground.restart_supported = True
+                if surface_pa is not None:
+                    # the depth zero of the run before: a restart at depth keeps the true depth
+                    parts.vehicle.core.estimator.restore_surface(surface_pa)
                 tlogs = None if args.no_tlog else (log_dir or state_dir / "logs")
                 controller = parts.vehicle.core.controller_name
                 log_startup(current, controller, link_url, links, state_dir, tlogs, security.signing)
@@ -733,6 +737,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 )
                 restart = await fly_service(parts, link_url, options, stop, notifier)
                 vehicle = parts.vehicle
+                surface_pa = vehicle.core.estimator.surface_pressure_pa
             if not restart or stop.is_set():
                 break
             # a restart reads the vehicle file and the saved parameters again and keeps the

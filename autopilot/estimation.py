@@ -303,6 +303,13 @@ class Estimator:
         self._cal_count = 0
         self._depth.reset()
 
+    def restore_surface(self, pressure_pa: float) -> None:
+        """Take a surface pressure measured before (a service restart at depth must not zero
+        the depth where the vehicle is); a value out of range is ignored."""
+        if math.isfinite(pressure_pa) and 0.0 < pressure_pa <= MAX_PRESSURE_PA:
+            self._surface_pa = float(pressure_pa)
+            self._depth.reset()
+
     @property
     def surface_pressure_pa(self) -> float | None:
         """The calibrated surface pressure (None until calibrated)."""

@@ -261,6 +261,20 @@ def test_given_surface_pressure_makes_depth_valid_at_once() -> None:
     assert e.depth_valid and e.eta[2] == pytest.approx(0.3, abs=1e-9)
 
 
+def test_a_restored_surface_pressure_keeps_the_depth_of_a_restart_at_depth() -> None:
+    """A service restart at 0.3 m (PREFLIGHT_REBOOT_SHUTDOWN) gives the new estimator the old
+    zero: depth is valid at once and true, not re-zeroed where the vehicle floats."""
+    est = Estimator(CFG, water_density_kg_m3=RHO, gravity_m_s2=G, calibration_samples=10)
+    est.restore_surface(P0)
+    e = est.update(
+        Sensors(seed=8).imu(0.0, still()(0.0)), PressureSample(0, P0 + RHO * G * 0.3, 20.0), None, DT
+    )
+    assert e.depth_valid and e.eta[2] == pytest.approx(0.3, abs=1e-9)
+    for bad in (float("nan"), -1.0, 0.0):
+        est.restore_surface(bad)  # ignored: the zero stays
+        assert est.surface_pressure_pa == P0
+
+
 def descent(t: float) -> Truth:
     """0.5 m → descend at 0.1 m/s, entered and left at 0.05 m/s² (the trajectory's limits)."""
     a, v, t1 = 0.05, 0.1, 2.0
