@@ -78,7 +78,7 @@ autopilot:
     r_b_m: [0.0, 0.0, 0.0]
   # RAC gains: Table II of the paper is the starting point; tuned values and how they were
   # found are in docs/tuning.md. tau in N (x, y, z) and N*m (roll, pitch, yaw), earth frame.
-  rac:  # autopilot tune, 2026-12-21: docs/tuning.md
+  rac:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 5.526, Gamma: 11282, sigma0: 15.32, mu: 0.003255, gamma: 0.15, lambda_min: 26.06, beta: 1.768, Lambda_max: 117.3, delta: 0.015, epsilon: 0}
@@ -92,28 +92,28 @@ autopilot:
     roll:  {Lambda0: 0.4172, Gamma: 25.21, sigma0: 5.762, mu: 0.00547, gamma: 0.15, lambda_min: 4.839, beta: 2.128, Lambda_max: 15.77, delta: 0.015, epsilon: 0, Gamma_b: 13.3, bias_max: 6.64, leak: 0.07304, sigma_fast: 0, Gamma_fast: 0}
     pitch: {Lambda0: 1, Gamma: 20, sigma0: 10, mu: 0.01, gamma: 0.15, lambda_min: 1, beta: 1, Lambda_max: 10, delta: 0.015, epsilon: 0, Gamma_b: 14.94, bias_max: 7.47, leak: 0.2, sigma_fast: 0, Gamma_fast: 0}
     yaw:   {Lambda0: 11.77, Gamma: 188.9, sigma0: 1.658, mu: 0.004589, gamma: 0.15, lambda_min: 5.092, beta: 2.476, Lambda_max: 48.46, delta: 0.015, epsilon: 0, Gamma_b: 46.34, bias_max: 9.628, leak: 0.09398, sigma_fast: 2, Gamma_fast: 4.814}
-  pid:  # autopilot tune, 2026-12-21: docs/tuning.md
+  pid:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     y:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     z:     {kp: 1340, ki: 685, kd: 1289, i_max: 124}
     roll:  {kp: 22.56, ki: 0.4097, kd: 1.512, i_max: 0.9103}
     pitch: {kp: 10, ki: 0.3735, kd: 2, i_max: 2}
     yaw:   {kp: 188.9, ki: 1.692, kd: 55.95, i_max: 1.992}
-  npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
+  npdgb:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     z:     {kp: 2680, kd: 796.6, sat_p: 93.81, sat_d: 89.82}
     roll:  {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
     pitch: {kp: 10, kd: 2, sat_p: 5, sat_d: 5}
     yaw:   {kp: 170, kd: 59.38, sat_p: 26.42, sat_d: 15.63}
-  smc:  # autopilot tune, 2026-12-21: docs/tuning.md
+  smc:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
     z:     {K: 214.6, beta: 1.835, sigma0: 6.164}
     roll:  {K: 1, beta: 1, sigma0: 10}
     pitch: {K: 1, beta: 1, sigma0: 10}
     yaw:   {K: 106.2, beta: 3.732, sigma0: 0.4311}
-  ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
+  ardusub:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 33.2}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 16.6}
     z:     {pos_p: 1.228, accel_max: 1, vel_p: 6.94, vel_i: 5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 2.522, acc_i: 0.2629, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 49.8}

@@ -1,4 +1,4 @@
-  npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
+  npdgb:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     y:     {kp: 40, kd: 30, sat_p: 20, sat_d: 20}
     z:     {kp: 2680, kd: 796.6, sat_p: 93.81, sat_d: 89.82}

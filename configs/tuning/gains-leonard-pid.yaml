@@ -1,4 +1,4 @@
-  pid:  # autopilot tune, 2026-12-21: docs/tuning.md
+  pid:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     y:     {kp: 40, ki: 2, kd: 30, i_max: 10}
     z:     {kp: 1340, ki: 685, kd: 1289, i_max: 124}

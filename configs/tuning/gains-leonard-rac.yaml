@@ -1,4 +1,4 @@
-  rac:  # autopilot tune, 2026-12-21: docs/tuning.md
+  rac:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 200, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 3, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 5.526, Gamma: 11282, sigma0: 15.32, mu: 0.003255, gamma: 0.15, lambda_min: 26.06, beta: 1.768, Lambda_max: 117.3, delta: 0.015, epsilon: 0}
