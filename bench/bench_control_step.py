@@ -49,6 +49,35 @@ CALIBRATION_STEPS = 20
 """Samples fed disarmed first: the surface pressure is averaged over the first 10."""
 
 
+def load_for_this_code() -> object:
+    """VEHICLE_FILE as the importable ``autopilot`` reads it. An older tree refuses the keys
+    added since (RACI's sigma_fast, Gamma_fast): they are dropped for it, one refusal at a time,
+    from a temporary copy; none belongs to the law flown here (the file's ``controller``), so the
+    PWM check still compares the same flight."""
+    import tempfile
+
+    import yaml
+
+    from autopilot.config import UnknownKeyError, load_vehicle
+
+    data = yaml.safe_load(VEHICLE_FILE.read_text(encoding="utf-8"))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / VEHICLE_FILE.name
+        for _ in range(1000):
+            path.write_text(yaml.safe_dump(data), encoding="utf-8")
+            try:
+                return load_vehicle(str(path))
+            except UnknownKeyError as exc:
+                *parents, leaf = exc.key.split(".")
+                node = data
+                for k in parents:
+                    node = node[k]
+                if leaf not in node:
+                    raise
+                del node[leaf]
+    raise RuntimeError(f"{VEHICLE_FILE}: too many keys this code does not know")
+
+
 def sample_frames(steps: int, seed: int = 1) -> list[bytes]:
     """MAVLink bytes of ``steps`` samples from the SITL plant flown by the vehicle in DEPTH_HOLD."""
     import numpy as np
@@ -90,13 +119,12 @@ class Stepper:
     ``autopilot`` is importable), so that two codes can take turns on the CPU."""
 
     def __init__(self, frames: list[bytes]) -> None:
-        from autopilot.config import load_vehicle
         from autopilot.gcs.modes import Mode
         from autopilot.vehicle import Vehicle
         from firmware_bridge.link import TopsideLink
         from firmware_bridge.messages import ThrusterCommand
 
-        self.vehicle = Vehicle(load_vehicle(str(VEHICLE_FILE)), mode=Mode.DEPTH_HOLD)
+        self.vehicle = Vehicle(load_for_this_code(), mode=Mode.DEPTH_HOLD)  # type: ignore[arg-type]
         self.link = TopsideLink()
         self.command = ThrusterCommand
         decoded = [self.link.receive(f, 0.0) for f in frames]

@@ -470,10 +470,10 @@ def test_a_gain_the_file_has_off_starts_at_the_bottom_of_its_log_range() -> None
 
 
 def test_a_threshold_the_file_has_off_starts_at_the_top_where_it_stays_off() -> None:
-    bounds = space_for("raci", LEONARD, "z")
+    off = with_gains(LEONARD, "raci", {"z": {"sigma_fast": 0.0, "Gamma_fast": 0.0}})
+    bounds = space_for("raci", off, "z")
     high = bounds["sigma_fast"].high
-    start = file_start("raci", LEONARD, "z", bounds)
-    assert LEONARD.autopilot.raci["z"].sigma_fast == 0.0  # off in the file
+    start = file_start("raci", off, "z", bounds)
     assert start["sigma_fast"] == high and bounds["sigma_fast"].high == pytest.approx(3.0 * high)
     assert start["Gamma_fast"] == bounds["Gamma_fast"].low * 3.0  # the bottom, widened beneath
 
