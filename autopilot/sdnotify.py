@@ -28,7 +28,11 @@ class Notifier:
             return False
         try:
             with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as sock:
+                # never block the event loop: a receiver that does not read (a stuck manager, a
+                # test) fills its queue (net.unix.max_dgram_qlen, 10 by default) and a blocking
+                # send would stop the control loop there; the notification is dropped instead
+                sock.setblocking(False)
                 sock.sendto("\n".join(fields).encode("utf-8"), self._addr)
-        except OSError:
+        except OSError:  # BlockingIOError among them
             return False
         return True

@@ -24,6 +24,28 @@ def test_notify_reaches_the_socket(tmp_path: Path) -> None:
         assert srv.recv(100) == b"READY=1\nSTATUS=flying"
 
 
+@pytest.mark.timeout(20)
+def test_a_receiver_that_does_not_read_never_blocks_the_sender(tmp_path: Path) -> None:
+    """A full queue (a manager that stopped reading, or a test that reads late) drops the
+    notification: the old blocking send stopped the whole service there (the event loop with
+    it), which a restart test found when its notify socket went unread for a few seconds."""
+    path = tmp_path / "notify.sock"
+    with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as srv:
+        srv.bind(str(path))
+        n = Notifier({"NOTIFY_SOCKET": str(path)})
+        sent = [n.notify("WATCHDOG=1") for _ in range(5000)]  # far beyond any queue length
+        assert sent[0] and not all(sent)  # some went, the rest were dropped, none blocked
+        srv.settimeout(5)
+        assert srv.recv(100) == b"WATCHDOG=1"
+        while True:  # once read, the queue takes notifications again
+            srv.settimeout(0.0)
+            try:
+                srv.recv(100)
+            except BlockingIOError:
+                break
+        assert n.notify("READY=1")
+
+
 def test_without_systemd_nothing_happens() -> None:
     n = Notifier({})
     assert not n.enabled and n.watchdog_period_s is None
