@@ -175,8 +175,10 @@ class GcsClient:
         kind: str | Sequence[str],
         condition: Callable[[Any], bool] | None = None,
         timeout_s: float = 10.0,
+        system: int = VEHICLE_SYSTEM,
     ) -> Any:
-        """The next message of ``kind`` (from the vehicle) for which ``condition`` holds.
+        """The next message of ``kind`` (from the vehicle, MAVLink ``system``) for which
+        ``condition`` holds.
 
         Messages are consumed in arrival order; the ones that do not match are dropped.
         """
@@ -188,7 +190,7 @@ class GcsClient:
                 msg = self.inbox.get(timeout=min(left, 0.2))
             except queue.Empty:
                 continue
-            if msg.get_type() not in kinds or msg.get_srcSystem() != VEHICLE_SYSTEM:
+            if msg.get_type() not in kinds or msg.get_srcSystem() != system:
                 continue
             last = msg
             if condition is None or condition(msg):

@@ -8,7 +8,6 @@ AF_UNIX datagram socket. Every wait is on a line, a message or a datagram, with 
 
 from __future__ import annotations
 
-import queue
 import re
 import signal
 import socket
@@ -202,23 +201,6 @@ def test_notify_status_watchdog_and_state_directory(tmp_path: Path) -> None:
         assert any(event in x for x in service), (event, service)
 
 
-def _heartbeat_from(c: GcsClient, system: int, timeout_s: float) -> object:
-    """The next vehicle HEARTBEAT from ``system`` (GcsClient.wait_for follows system 1 only)."""
-    end = time.monotonic() + timeout_s
-    while (left := end - time.monotonic()) > 0:
-        try:
-            msg = c.inbox.get(timeout=min(left, 0.2))
-        except queue.Empty:
-            continue
-        if (
-            msg.get_type() == "HEARTBEAT"
-            and msg.get_srcSystem() == system
-            and msg.type == mav.MAV_TYPE_SUBMARINE
-        ):
-            return msg
-    raise AssertionError(f"no HEARTBEAT from system {system} within {timeout_s} s")
-
-
 def test_reboot_from_the_ground_station_restarts_the_service(tmp_path: Path) -> None:
     """QGC's "Reboot Vehicle" (PREFLIGHT_REBOOT_SHUTDOWN 1) after a parameter that takes effect
     on restart: refused armed, then the service restarts in place (systemd's RELOADING=1, then
@@ -243,14 +225,15 @@ def test_reboot_from_the_ground_station_restarts_the_service(tmp_path: Path) -> 
             c.send("param_set", VEHICLE_SYSTEM, 1, b"SYSID_THISMAV", 7.0, mav.MAV_PARAM_TYPE_INT32)
             c.wait_for("PARAM_VALUE", lambda m: m.param_id == "SYSID_THISMAV" and m.param_value == 7.0, 5.0)
             c.wait_for("STATUSTEXT", lambda m: m.text == "SYSID_THISMAV: takes effect after restart", 5.0)
-            assert run.alive() and _heartbeat_from(c, VEHICLE_SYSTEM, 5.0)  # not yet
+            assert run.alive() and c.connect(5.0)  # still system 1: not yet
             notify.drain()
             assert c.command_long(reboot, 1) == mav.MAV_RESULT_ACCEPTED
             run.wait_for("restart asked for by a ground station", 5.0)
             reloading = notify.wait_for(lambda t: t.startswith("RELOADING=1"), 10.0)
             assert "\nMONOTONIC_USEC=" in reloading and "STATUS=restarting" in reloading
             notify.wait_for(lambda t: t.startswith("READY=1"), 30.0)
-            hb = _heartbeat_from(c, 7, 15.0)  # the same process, its new identity
+            # the same process, its new identity
+            hb = c.wait_for("HEARTBEAT", lambda m: m.type == mav.MAV_TYPE_SUBMARINE, 15.0, system=7)
             assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
         run.wait_for("firmware link up on", 15.0)  # the second run's link
         assert run.alive()
