@@ -476,6 +476,12 @@ def _check_number(
     return v
 
 
+SAFE_LOADER: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""PyYAML's safe loader on libyaml's C parser when PyYAML was built with it (the same values:
+the constructor is the same; a vehicle file parses ~7× faster, which every process start and
+every test that loads one pays), the pure-Python one otherwise."""
+
+
 def read_yaml(path: str | Path, what: str) -> Mapping[str, Any]:
     """:func:`_read_yaml` for the other YAML files of the project (family and campaign specs)."""
     return _read_yaml(Path(path), what)
@@ -490,7 +496,7 @@ def _read_yaml(path: Path, what: str = "vehicle file") -> Mapping[str, Any]:
     except OSError as exc:
         raise ConfigError(path, "(file)", f"a readable file ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"

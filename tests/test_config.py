@@ -149,3 +149,26 @@ def test_integrator_rate_range(tmp_path: Path) -> None:
     assert load_vehicle(path).plant.integrator_rate_hz == 40.0
     path = _write(tmp_path, lambda d: d["plant"].__setitem__("integrator_rate_hz", 19))
     _expect(path, "plant.integrator_rate_hz", ">= 20")
+
+
+# --------------------------------------------------------------------------- YAML loader
+
+
+def test_the_c_yaml_loader_reads_every_shipped_file_as_the_python_one() -> None:
+    """SAFE_LOADER is libyaml's parser when PyYAML has it; every YAML file the project ships
+    (vehicles, plant families, campaigns, missions' specs) reads to the same data either way."""
+    from autopilot.config import SAFE_LOADER
+
+    files = sorted(CONFIG_DIR.rglob("*.yaml"))
+    assert len(files) >= 5
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        assert yaml.load(text, Loader=SAFE_LOADER) == yaml.load(text, Loader=yaml.SafeLoader), path
+
+
+def test_a_yaml_syntax_error_names_the_line_and_column(tmp_path: Path) -> None:
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: broken\nthrusters: [1, 2\nplant: {}\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as err:
+        load_vehicle(str(path))
+    assert str(err.value) == f"{path}: (syntax): expected valid YAML (error at line 3, column 6)"

@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from autopilot.config import ConfigError, VehicleConfig
+from autopilot.config import SAFE_LOADER, ConfigError, VehicleConfig
 from autopilot.gcs.signing_files import KeyFileError, read_key_file
 from firmware_bridge.connection import parse_connection
 
@@ -53,7 +53,7 @@ def _gcs_section(config: VehicleConfig) -> dict[str, Any]:
     if not path.is_file():
         return {}
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = yaml.load(path.read_text(encoding="utf-8"), Loader=SAFE_LOADER)
     except (OSError, yaml.YAMLError):
         return {}  # load_vehicle read it a moment ago; it reports any such problem itself
     gcs = (doc or {}).get("autopilot", {}).get("gcs", {}) if isinstance(doc, dict) else {}
