@@ -1,9 +1,9 @@
 """`autopilot sim` and `autopilot scenario`: the service against the SITL over a real pty.
 
-The SITL (`autopilot-sitl`) runs as its own process on the slave end of a pseudo-terminal
-pair; the service talks to the master end through the same bridge code that `autopilot run`
-uses on a real serial port. There is no in-process shortcut: every sample and command crosses
-the pty as MAVLink 2 frames.
+The SITL (`autopilot-sitl`) runs as its own process (forked from this one where that is safe:
+``autopilot.sitl_process``) on the slave end of a pseudo-terminal pair; the service talks to the
+master end through the same bridge code that `autopilot run` uses on a real serial port. There
+is no in-process shortcut: every sample and command crosses the pty as MAVLink 2 frames.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import os
 import signal
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -26,6 +26,7 @@ from autopilot.flight import scenario_mission
 from autopilot.gcs.security import GcsSecurity
 from autopilot.mission_runner import MissionItem
 from autopilot.service import FirmwarePump, FlightOptions
+from autopilot.sitl_process import SitlProcess, sitl_program, start_sitl
 from autopilot.state import log_saved_differences
 from autopilot.vehicle import Vehicle
 from firmware_bridge.transport import open_pty_pair, stream_from_fd
@@ -65,10 +66,9 @@ class SimResult:
 
 
 def sitl_command(run: SimRun, slave_path: str, config: VehicleConfig) -> list[str]:
+    """The SITL's command line (``autopilot.sitl_process.start_sitl`` forks or execs it)."""
     args = [
-        sys.executable,
-        "-m",
-        "sitl",
+        *sitl_program(),
         "--link",
         f"serial:{slave_path}:115200",
         "--vehicle",
@@ -161,12 +161,11 @@ async def _fly(
 ) -> SimResult:
     vehicle = parts.vehicle
     master_fd, slave_path = open_pty_pair()
-    proc = await asyncio.create_subprocess_exec(
-        *sitl_command(run, slave_path, config),
-        stdin=asyncio.subprocess.DEVNULL,
-        stdout=asyncio.subprocess.DEVNULL,
-        stderr=asyncio.subprocess.PIPE,
-    )
+    try:
+        proc = await start_sitl(sitl_command(run, slave_path, config))
+    except (ValueError, OSError) as exc:  # a bad AUTOPILOT_SITL_START; no process (EAGAIN, ENOMEM)
+        os.close(master_fd)
+        raise SitlError(f"the SITL could not start: {exc}") from None
     stream = await stream_from_fd(master_fd)
     options = FlightOptions(
         auto_arm=not serve,
@@ -182,7 +181,7 @@ async def _fly(
             on_ready()
 
     pump = parts.pump(stream, options, on_step=on_step, on_ready=ready)
-    stderr_task = asyncio.create_task(_drain(proc))
+    stderr_task = asyncio.create_task(proc.read_stderr())
     t0 = time.monotonic()
     # the SITL exiting (a bad argument, a crash) ends the flight: the link will never speak again
     watcher = asyncio.create_task(_stop_when_exits(proc, pump))
@@ -195,8 +194,7 @@ async def _fly(
         stepping_s = t1 - first_command_s[0] if first_command_s else None
         exited_first = proc.returncode is not None  # before we asked it to stop
         await stream.close()
-        with contextlib.suppress(ProcessLookupError):
-            proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signal.SIGTERM)
         try:
             await asyncio.wait_for(proc.wait(), 5.0)
         except TimeoutError:
@@ -212,12 +210,6 @@ class SitlError(RuntimeError):
     """The SITL process could not run (its own message says why)."""
 
 
-async def _stop_when_exits(proc: asyncio.subprocess.Process, pump: FirmwarePump) -> None:
+async def _stop_when_exits(proc: SitlProcess, pump: FirmwarePump) -> None:
     await proc.wait()
     pump.done.set()
-
-
-async def _drain(proc: asyncio.subprocess.Process) -> str:
-    assert proc.stderr is not None
-    data = await proc.stderr.read()
-    return data.decode("utf-8", "replace")

@@ -125,7 +125,8 @@ class Poller:
     """Polls the autopilot process and its SITL child every ``period_s`` from a thread.
 
     VmHWM only grows, so the last reading before exit is the peak up to one period; the SITL
-    is told apart as the autopilot's child running ``-m sitl``.
+    is told apart as the autopilot's child named ``autopilot-sitl`` (forked) or running
+    ``-m sitl`` (exec'd).
     """
 
     pid: int
@@ -148,9 +149,12 @@ class Poller:
             try:
                 with open(f"/proc/{kid}/cmdline", "rb") as f:
                     argv = f.read().split(b"\0")
+                with open(f"/proc/{kid}/comm", "rb") as f:
+                    name = f.read().strip()  # a forked SITL names itself (autopilot.sitl_process)
             except OSError:
                 continue
-            if b"sitl" in argv or any(a.endswith(b"autopilot-sitl") for a in argv):
+            exec_d = b"sitl" in argv or any(a.endswith(b"autopilot-sitl") for a in argv)
+            if name == b"autopilot-sitl" or exec_d:
                 self.sitl = ProcStats(kid)
                 return
 
