@@ -64,6 +64,23 @@ class UnknownKeyError(ConfigError):
         ValueError.__init__(self, f"{self.path}: {key}: unknown key; {hint}")
 
 
+class ConfigErrors(ConfigError):
+    """Every problem found in one reading of a file, in the order the loader met them.
+
+    ``path``, ``key``, ``expected`` and ``got`` are the first one's; ``errors`` holds them all,
+    and the message is one line per problem, each naming its file and key.
+    """
+
+    def __init__(self, errors: Sequence[ConfigError]) -> None:
+        first = errors[0]
+        super().__init__(first.path, first.key, first.expected, first.got)
+        self.errors: tuple[ConfigError, ...] = tuple(errors)
+        ValueError.__init__(self, "\n".join(str(e) for e in self.errors))
+
+    def __str__(self) -> str:
+        return "\n".join(str(e) for e in self.errors)
+
+
 def _suggest(name: str, siblings: set[str], elsewhere: Sequence[str]) -> str | None:
     """The nearest valid key: a sibling, else a key path of the same leaf name elsewhere."""
     near = difflib.get_close_matches(name, sorted(siblings), n=1, cutoff=0.6)
@@ -353,15 +370,48 @@ class VehicleConfig:
 class _Reader:
     """Typed access to one YAML mapping, with errors that name file and key path."""
 
-    def __init__(self, path: str | Path, data: object, key: str = "") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        data: object,
+        key: str = "",
+        errors: list[ConfigError] | None = None,
+        *,
+        phantom: bool = False,
+    ) -> None:
         self.path = str(path)
         self.key = key
+        self.errors = errors
+        """None: the first problem raises. A list: problems are collected in it and reading
+        goes on with a stand-in value (:func:`load_vehicle` reports them all at once)."""
+        self.phantom = phantom
+        """A section that is missing or not a mapping: its own keys are not reported missing."""
         if not isinstance(data, Mapping):
-            raise ConfigError(self.path, key or "(top level)", "a mapping", type(data).__name__)
+            self.fail(ConfigError(self.path, key or "(top level)", "a mapping", type(data).__name__))
+            data, self.phantom = {}, True
         self.data: Mapping[str, Any] = data
         self.known: set[str] = set()
         """every key asked for (present or defaulted) or allowed: the valid keys of this mapping."""
         self.children: list[_Reader] = []
+
+    def fail(self, error: ConfigError) -> None:
+        """Raise ``error``, or collect it and go on (see ``errors``)."""
+        if self.errors is None:
+            raise error
+        self.errors.append(error)
+
+    def mark(self) -> int:
+        """A point to ask :meth:`clean_since` about."""
+        return len(self.errors) if self.errors is not None else 0
+
+    def clean(self) -> bool:
+        """No problem collected in the whole file yet: checks across sections may run."""
+        return not self.errors
+
+    def clean_since(self, mark: int) -> bool:
+        """No problem collected since ``mark`` and no stand-in read: a check across the keys
+        read since then sees the file's own values."""
+        return not self.phantom and (self.errors is None or len(self.errors) == mark)
 
     def _k(self, name: str) -> str:
         return f"{self.key}.{name}" if self.key else name
@@ -372,12 +422,12 @@ class _Reader:
 
     def child(self, data: object, key: str) -> _Reader:
         """A reader for a nested mapping (a list entry, an axis), checked with this one."""
-        reader = _Reader(self.path, data, key)
+        reader = _Reader(self.path, data, key, self.errors, phantom=self.phantom)
         self.children.append(reader)
         return reader
 
     def check_unknown(self, elsewhere: Sequence[str] = ()) -> None:
-        """ConfigError for the first key nobody asked for, here or below, with the nearest valid key.
+        """ConfigError for each key nobody asked for, here or below, with the nearest valid key.
 
         ``elsewhere``: every valid key path of the file, for a key written at the wrong level.
         """
@@ -386,7 +436,7 @@ class _Reader:
         for name in self.data:
             if str(name) not in self.known:
                 hint = _suggest(str(name), self.known, elsewhere)
-                raise UnknownKeyError(self.path, self._k(str(name)), hint)
+                self.fail(UnknownKeyError(self.path, self._k(str(name)), hint))
         for c in self.children:
             c.check_unknown(elsewhere)
 
@@ -401,18 +451,29 @@ class _Reader:
         return name in self.data
 
     def raw(self, name: str, default: object = ...) -> Any:
+        """The value of ``name``, else ``default``; missing without one: :data:`_MISSING`
+        (after collecting the problem) or ConfigError."""
         self.known.add(name)
         if name not in self.data:
             if default is ...:
+                if self.phantom:
+                    return _MISSING
                 typo = difflib.get_close_matches(name, [str(k) for k in self.data if k not in self.known], 1)
                 if typo:  # "Lamda_max: 4" is a misspelled key more than a missing one
-                    raise UnknownKeyError(self.path, self._k(typo[0]), name)
-                raise ConfigError(self.path, self._k(name), "this key (it is missing)")
+                    self.known.add(str(typo[0]))  # reported once, here, not again as unknown
+                    self.fail(UnknownKeyError(self.path, self._k(typo[0]), name))
+                else:
+                    self.fail(ConfigError(self.path, self._k(name), "this key (it is missing)"))
+                return _MISSING
             return default
         return self.data[name]
 
     def sub(self, name: str, default: object = ...) -> _Reader:
         value = self.raw(name, default)
+        if value is _MISSING:
+            reader = _Reader(self.path, {}, self._k(name), self.errors, phantom=True)
+            self.children.append(reader)
+            return reader
         return self.child(value, self._k(name))
 
     def number(
@@ -425,24 +486,36 @@ class _Reader:
         lo_open: bool = False,
     ) -> float:
         value = self.raw(name, ... if default is None else default)
-        return _check_number(self.path, self._k(name), value, lo=lo, hi=hi, lo_open=lo_open)
+        if value is not _MISSING:
+            try:
+                return _check_number(self.path, self._k(name), value, lo=lo, hi=hi, lo_open=lo_open)
+            except ConfigError as exc:
+                self.fail(exc)
+        return _stand_in(default, lo, hi, lo_open)
 
     def integer(self, name: str, default: int | None = None, *, lo: int, hi: int) -> int:
         value = self.raw(name, ... if default is None else default)
+        if value is _MISSING:
+            return lo if default is None else default
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise ConfigError(self.path, self._k(name), f"an integer in [{lo}, {hi}]", value)
+            self.fail(ConfigError(self.path, self._k(name), f"an integer in [{lo}, {hi}]", value))
+            return lo if default is None else default
         return value
 
     def boolean(self, name: str, default: bool) -> bool:
         value = self.raw(name, default)
         if not isinstance(value, bool):
-            raise ConfigError(self.path, self._k(name), "true or false", value)
+            self.fail(ConfigError(self.path, self._k(name), "true or false", value))
+            return default
         return value
 
     def string(self, name: str, default: str | None = None) -> str:
         value = self.raw(name, ... if default is None else default)
+        if value is _MISSING:
+            return default or "?"
         if not isinstance(value, str) or not value:
-            raise ConfigError(self.path, self._k(name), "a non-empty string", value)
+            self.fail(ConfigError(self.path, self._k(name), "a non-empty string", value))
+            return default or "?"
         return value
 
     def vector(
@@ -450,9 +523,37 @@ class _Reader:
     ) -> tuple[float, ...]:
         value = self.raw(name, ... if default is None else list(default))
         key = self._k(name)
+        stand_in = tuple(default) if default is not None else (_stand_in(None, lo, None, False),) * n
+        if value is _MISSING:
+            return stand_in
         if not isinstance(value, list | tuple) or len(value) != n:
-            raise ConfigError(self.path, key, f"a list of {n} numbers", value)
-        return tuple(_check_number(self.path, f"{key}[{i}]", v, lo=lo) for i, v in enumerate(value))
+            self.fail(ConfigError(self.path, key, f"a list of {n} numbers", value))
+            return stand_in
+        try:
+            return tuple(_check_number(self.path, f"{key}[{i}]", v, lo=lo) for i, v in enumerate(value))
+        except ConfigError as exc:
+            self.fail(exc)
+            return stand_in
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "(missing)"
+
+
+_MISSING: Any = _Missing()
+"""What :meth:`_Reader.raw` gives for a missing key once the problem is collected."""
+
+
+def _stand_in(default: float | None, lo: float | None, hi: float | None, lo_open: bool) -> float:
+    """A value in range for a key that is missing or bad, so that reading can go on; never
+    flown (a file with a problem does not load)."""
+    if default is not None:
+        return float(default)
+    for v in (1.0, (lo + 1.0) if lo is not None else None, hi):
+        if v is not None and (lo is None or v > lo or (v == lo and not lo_open)) and (hi is None or v <= hi):
+            return float(v)
+    return float(lo if lo is not None else 0.0)
 
 
 def _check_number(
@@ -519,19 +620,26 @@ def _efficiency(t: _Reader) -> float:
     value = t.raw("efficiency", 1.0)
     expected = f"a number in ({lo:g}, {hi:g}]"
     if isinstance(value, bool) or not isinstance(value, int | float) or not lo < float(value) <= hi:
-        raise ConfigError(t.path, t._k("efficiency"), expected, value)
+        t.fail(ConfigError(t.path, t._k("efficiency"), expected, value))
+        return 1.0
     return float(value)
 
 
 def _thrusters(r: _Reader) -> ThrusterConfig:
     pwm_r = r.sub("pwm")
+    mark = pwm_r.mark()
     lo = pwm_r.number("min_us", lo=500, hi=2500)
     hi = pwm_r.number("max_us", lo=500, hi=2500)
     neutral = pwm_r.number("neutral_us", lo=500, hi=2500)
-    if not lo < neutral < hi:
-        raise ConfigError(
-            r.path, pwm_r._k("neutral_us"), f"min_us < neutral_us < max_us ({lo} .. {hi})", neutral
+    if not pwm_r.clean_since(mark):
+        lo, hi, neutral = 1100.0, 1900.0, 1500.0  # stand-ins for what the curve below checks against
+    elif not lo < neutral < hi:
+        pwm_r.fail(
+            ConfigError(
+                r.path, pwm_r._k("neutral_us"), f"min_us < neutral_us < max_us ({lo} .. {hi})", neutral
+            )
         )
+        lo, hi, neutral = 1100.0, 1900.0, 1500.0
     c = r.sub("curve")
     curve = ThrustCurveConfig(
         max_forward_n=c.number("max_forward_n", lo=0, lo_open=True),
@@ -541,22 +649,29 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
     )
     layout_raw = r.raw("layout")
     key = r._k("layout")
-    if not isinstance(layout_raw, list) or not layout_raw:
-        raise ConfigError(r.path, key, "a non-empty list of thrusters", layout_raw)
+    if layout_raw is _MISSING:
+        layout_raw = []
+    elif not isinstance(layout_raw, list) or not layout_raw:
+        r.fail(ConfigError(r.path, key, "a non-empty list of thrusters", layout_raw))
+        layout_raw = []
     if len(layout_raw) > MAX_THRUSTERS:
-        raise ConfigError(
-            r.path,
-            key,
-            f"at most {MAX_THRUSTERS} thrusters (SERVO_OUTPUT_RAW carries {MAX_THRUSTERS} outputs)",
-            f"{len(layout_raw)} thrusters",
+        r.fail(
+            ConfigError(
+                r.path,
+                key,
+                f"at most {MAX_THRUSTERS} thrusters (SERVO_OUTPUT_RAW carries {MAX_THRUSTERS} outputs)",
+                f"{len(layout_raw)} thrusters",
+            )
         )
+        layout_raw = layout_raw[:MAX_THRUSTERS]
     layout = []
     for i, item in enumerate(layout_raw):
         t = r.child(item, f"{key}[{i}]")
+        mark = t.mark()
         direction = t.vector("direction", 3)
         norm = math.sqrt(sum(d * d for d in direction))
-        if not 0.99 < norm < 1.01:
-            raise ConfigError(r.path, t._k("direction"), "a unit vector (norm 1)", list(direction))
+        if t.clean_since(mark) and not 0.99 < norm < 1.01:
+            t.fail(ConfigError(r.path, t._k("direction"), "a unit vector (norm 1)", list(direction)))
         layout.append(
             ThrusterSpec(
                 name=t.string("name", f"T{i + 1}"),
@@ -654,16 +769,19 @@ def _per_axis(r: _Reader, name: str, build: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for axis in sec.data:
         if axis not in AXES:
-            raise ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis)
+            sec.allow(str(axis))  # reported here, not again as an unknown key
+            sec.fail(ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis))
+            continue
         out[axis] = build(sec.sub(axis))
     return out
 
 
 def _rac(a: _Reader) -> RacAxisParams:
+    mark = a.mark()
     lam = a.number("lambda_min", lo=0, lo_open=True)
     lam_max = a.number("Lambda_max", lo=0, lo_open=True)
-    if lam_max < lam:
-        raise ConfigError(a.path, a._k("Lambda_max"), f"Λ* >= lambda_min ({lam})", lam_max)
+    if a.clean_since(mark) and lam_max < lam:
+        a.fail(ConfigError(a.path, a._k("Lambda_max"), f"Λ* >= lambda_min ({lam})", lam_max))
     return RacAxisParams(
         Lambda0=a.number("Lambda0", lo=0, lo_open=True),
         Gamma=a.number("Gamma", lo=0),
@@ -726,7 +844,9 @@ def _ardusub(r: _Reader, thrusters: ThrusterConfig) -> dict[str, ArdusubAxisPara
     out: dict[str, ArdusubAxisParams] = {}
     for axis in sec.data:
         if axis not in AXES:
-            raise ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis)
+            sec.allow(str(axis))
+            sec.fail(ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis))
+            continue
         raw = sec.data[axis]
         a = sec.child({} if raw is None else raw, sec._k(str(axis)))  # "z:" alone: all defaults
         sec.allow(str(axis))
@@ -749,7 +869,8 @@ def _low_priority(r: _Reader) -> tuple[str, ...]:
     a = r.sub("allocation", {})
     axes = a.raw("low_priority", ["roll", "pitch"])
     if not isinstance(axes, list) or not all(isinstance(x, str) and x in AXES for x in axes):
-        raise ConfigError(r.path, a._k("low_priority"), f"a list of axes among {', '.join(AXES)}", axes)
+        a.fail(ConfigError(r.path, a._k("low_priority"), f"a list of axes among {', '.join(AXES)}", axes))
+        return ("roll", "pitch")
     return tuple(axes)
 
 
@@ -771,10 +892,12 @@ def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
     g.allow(*GCS_KEYS_READ_ELSEWHERE)
     links = g.raw("links", ["udpout:127.0.0.1:14550"])
     if not isinstance(links, list) or not all(isinstance(x, str) and x for x in links):
-        raise ConfigError(r.path, g._k("links"), "a list of connection strings", links)
+        g.fail(ConfigError(r.path, g._k("links"), "a list of connection strings", links))
+        links = []
     controller = r.string("controller", "rac")
     if controller not in CONTROLLERS:
-        raise ConfigError(r.path, r._k("controller"), f"one of {', '.join(CONTROLLERS)}", controller)
+        r.fail(ConfigError(r.path, r._k("controller"), f"one of {', '.join(CONTROLLERS)}", controller))
+        controller = "rac"
     cfg = AutopilotConfig(
         sample_rate_hz=r.number("sample_rate_hz", 20.0, lo=1.0, hi=400.0),
         water_density_kg_m3=r.number("water_density_kg_m3", 1000.0, lo=900, hi=1100),
@@ -817,6 +940,8 @@ def _autopilot(r: _Reader, thrusters: ThrusterConfig) -> AutopilotConfig:
         smc=_per_axis(r, "smc", _smc),
         ardusub=_ardusub(r, thrusters),
     )
+    if not r.clean():
+        return cfg  # the checks across sections wait for every key to be right
     _check_frame(r.path, thrusters, cfg.low_priority_axes)
     missing = [a for a in ("z", "yaw") if a not in cfg.rac]
     if missing:
@@ -838,19 +963,49 @@ def load_vehicle(path: str | Path, plant_path: str | Path | None = None) -> Vehi
     """Load a vehicle file; ``plant_path`` takes the plant truth from another file.
 
     Every key of both files must be one the loader reads (:class:`UnknownKeyError` otherwise).
+    Every problem of a key (missing, of the wrong type, out of range, unknown) is found in one
+    reading: one is raised as it is, several as :class:`ConfigErrors`. The checks across keys
+    (a thruster layout that drives depth and yaw, the link's rate, …) run once the keys are right.
     """
     path = resolve_vehicle_path(path)
-    top = _Reader(path, _read_yaml(path))
+    data = _read_yaml(path)
+    ppath = resolve_vehicle_path(plant_path) if plant_path is not None else None
+    pdata = _read_yaml(ppath) if ppath is not None else None
+    errors: list[ConfigError] = []
+    try:
+        config = _load_vehicle(path, data, ppath, pdata, errors)
+    except Exception:
+        if not errors:
+            raise
+        config = None  # a check that met a stand-in value: the problems before it are the news
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise ConfigErrors(errors)
+    assert config is not None
+    check_link_rate(config)
+    return config
+
+
+def _load_vehicle(
+    path: Path,
+    data: Mapping[str, Any],
+    ppath: Path | None,
+    pdata: Mapping[str, Any] | None,
+    errors: list[ConfigError],
+) -> VehicleConfig:
+    top = _Reader(path, data, errors=errors)
     thrusters = _thrusters(top.sub("thrusters"))
     plant = _plant(top.sub("plant"), thrusters)  # checked even when --plant replaces it
-    if plant_path is not None:
-        ppath = resolve_vehicle_path(plant_path)
-        ptop = _Reader(ppath, _read_yaml(ppath))
+    if ppath is not None:
+        ptop = _Reader(ppath, pdata, errors=errors)
         ptop.allow("name", "autopilot")  # a whole vehicle file may serve as a plant file
         pthr = _thrusters(ptop.sub("thrusters")) if ptop.has("thrusters") else thrusters
-        if pthr.count != thrusters.count:
-            raise ConfigError(
-                ppath, "thrusters.layout", f"{thrusters.count} thrusters, as in {path}", pthr.count
+        if ptop.clean() and pthr.count != thrusters.count:
+            ptop.fail(
+                ConfigError(
+                    ppath, "thrusters.layout", f"{thrusters.count} thrusters, as in {path}", pthr.count
+                )
             )
         plant = _plant(ptop.sub("plant"), pthr)
         ptop.check_unknown()
@@ -862,7 +1017,6 @@ def load_vehicle(path: str | Path, plant_path: str | Path | None = None) -> Vehi
         autopilot=_autopilot(top.sub("autopilot"), thrusters),
     )
     top.check_unknown()
-    check_link_rate(config)
     return config
 
 

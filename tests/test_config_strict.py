@@ -1,4 +1,5 @@
-"""Strict vehicle files: an unknown key anywhere is an error naming file, key and the nearest valid key."""
+"""Strict vehicle files: an unknown key anywhere is an error naming file, key and the nearest
+valid key; every problem of a file is told in one reading."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 import pytest
 import yaml
 
-from autopilot.config import CONFIG_DIR, UnknownKeyError, load_vehicle
+from autopilot.config import CONFIG_DIR, ConfigError, ConfigErrors, UnknownKeyError, load_vehicle
 from tests.helpers import run_cli
 
 
@@ -157,3 +158,81 @@ def test_plant_file_is_strict_too(tmp_path: Path) -> None:
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_vehicle_files_are_clean(path: Path) -> None:
     load_vehicle(path)
+
+
+# --------------------------------------------------------------------------- every problem at once
+
+
+def _several(d: dict[str, Any]) -> None:
+    del d["thrusters"]["pwm"]  # a whole section
+    d["thrusters"]["layout"][2]["efficiency"] = 2.0  # out of range
+    del d["plant"]["mass_kg"]
+    d["plant"]["sensors"]["imu"] = "noisy"  # not a mapping
+    d["autopilot"]["estimation"]["depth_accel_hz"] = "x"  # not a number
+    d["autopilot"]["rac"]["z"]["Lamda_max"] = d["autopilot"]["rac"]["z"].pop("Lambda_max")  # a typo
+    d["autopilot"]["controller"] = "lqr"
+    d["autopilot"]["pid"]["q"] = {"kp": 1.0}  # not an axis
+    d["autopilot"]["gcs"]["sytem_id"] = 3  # unknown, with a neighbour
+
+
+SEVERAL = [
+    "thrusters.pwm: expected this key (it is missing)",
+    "thrusters.layout[2].efficiency: expected a number in (0, 1.5], got 2.0",
+    "plant.sensors.imu: expected a mapping, got 'str'",
+    "plant.mass_kg: expected this key (it is missing)",
+    "autopilot.controller: expected one of rac, raci, npdgb, pid, smc, ardusub, got 'lqr'",
+    "autopilot.rac.z.Lamda_max: unknown key; did you mean `Lambda_max`?",
+    "autopilot.pid.q: expected one of the axes x, y, z, roll, pitch, yaw, got 'q'",
+    "autopilot.estimation.depth_accel_hz: expected a number, got 'x'",
+    "autopilot.gcs.sytem_id: unknown key; did you mean `system_id`?",
+]
+
+
+def test_every_problem_of_a_file_is_told_in_one_reading(tmp_path: Path) -> None:
+    """Keys missing, mistyped, out of range, unknown, in every section: all of them, in the
+    loader's order, each with its file and key; the first one's fields on the exception."""
+    path = _write(tmp_path, _several)
+    with pytest.raises(ConfigErrors) as info:
+        load_vehicle(path)
+    err = info.value
+    assert [str(e) for e in err.errors] == [f"{path}: {line}" for line in SEVERAL]
+    assert str(err).splitlines() == [f"{path}: {line}" for line in SEVERAL]
+    assert (err.path, err.key) == (str(path), "thrusters.pwm")
+
+
+def test_every_problem_through_the_cli(tmp_path: Path) -> None:
+    path = _write(tmp_path, _several)
+    proc = run_cli("scenario", "paper-reference", "--vehicle", str(path))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert lines == [f"autopilot: error: {path}: {SEVERAL[0]}", *(f"{path}: {x}" for x in SEVERAL[1:])]
+
+
+def test_a_single_problem_is_raised_as_it_is(tmp_path: Path) -> None:
+    path = _write(tmp_path, lambda d: d["plant"].pop("mass_kg"))
+    with pytest.raises(ConfigError) as info:
+        load_vehicle(path)
+    assert type(info.value) is ConfigError
+    assert str(info.value) == f"{path}: plant.mass_kg: expected this key (it is missing)"
+
+
+def test_checks_across_keys_wait_for_the_keys(tmp_path: Path) -> None:
+    """A layout that cannot drive yaw is told once the file's keys are right, never beside a
+    key problem whose stand-in value it might have met."""
+
+    def no_yaw(d: dict[str, Any]) -> None:
+        for t in d["thrusters"]["layout"]:
+            t["direction"] = [0.0, 0.0, 1.0]  # every thruster vertical: no yaw
+
+    path = _write(tmp_path, no_yaw)
+    with pytest.raises(ConfigError, match=r"drives depth \(z\) and yaw independently"):
+        load_vehicle(path)
+
+    def no_yaw_and_a_bad_key(d: dict[str, Any]) -> None:
+        no_yaw(d)
+        d["plant"]["mass_kg"] = -1.0
+
+    path = _write(tmp_path, no_yaw_and_a_bad_key)
+    with pytest.raises(ConfigError) as info:
+        load_vehicle(path)
+    assert str(info.value) == f"{path}: plant.mass_kg: expected a number > 0, got -1.0"
