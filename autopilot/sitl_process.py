@@ -3,7 +3,9 @@
 Two ways to start the same program (``sitl.cli.main`` with the same arguments, on the slave end
 of the same pty), chosen by :func:`start_sitl`:
 
-- ``fork`` (the default where it is safe): the autopilot process forks and the child runs the
+- ``fork`` (the default where it is safe: one thread, asyncio's loop, Linux ≥ 5.3; `autopilot
+  sim` and `scenario` start the SITL before any other thread): the autopilot process forks and
+  the child runs the
   SITL's ``main``. The child has the modules the autopilot imported already (numpy, pymavlink,
   asyncio, the vehicle-file loader), so the SITL starts in a few milliseconds instead of the
   ~0.15 s a new interpreter spends importing them: in a 60 s lockstep scenario that start-up
@@ -15,8 +17,9 @@ of the same pty), chosen by :func:`start_sitl`:
   parent's code: it leaves through ``os._exit`` with ``main``'s exit status (70 on a crash, with
   the traceback on its stderr).
 - ``exec``: ``python -m sitl …`` in a new interpreter, the way ``autopilot-sitl`` runs by hand.
-  Used where forking is not safe: under uvloop (libuv's state does not survive a fork), without
-  ``os.pidfd_open`` (not Linux), or when asked for (``AUTOPILOT_SITL_START=exec``).
+  Used where forking is not safe: beside other threads, under uvloop (libuv's state does not
+  survive a fork), without a working ``os.pidfd_open`` (not Linux, or a kernel before 5.3), or
+  when asked for (``AUTOPILOT_SITL_START=exec``; ``fork`` forks beside other threads too).
 
 The flight is the same either way, bit for bit (``tests/test_sitl_process.py``).
 """
@@ -25,16 +28,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import gc
 import logging
 import os
 import signal
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 
 ENV = "AUTOPILOT_SITL_START"
-CHOICES = ("fork", "exec")
+CHOICES = ("auto", "fork", "exec")
 PROCESS_NAME = "autopilot-sitl"
 """The forked SITL's name in /proc (``comm``: ps, top), as an exec'd one is named by its command."""
 CRASH_STATUS = 70
@@ -140,16 +145,31 @@ class _ForkedProcess(SitlProcess):
 
 
 def how_to_start() -> str:
-    """'fork' or 'exec' (the module docstring says when each is used)."""
-    wanted = os.environ.get(ENV, "").strip().lower() or "fork"
+    """'fork' or 'exec' for ``AUTOPILOT_SITL_START`` (unset: auto; the module docstring says
+    when each is used). ``fork`` forks even beside other threads (tests compare the two)."""
+    wanted = os.environ.get(ENV, "").strip().lower() or "auto"
     if wanted not in CHOICES:
         raise ValueError(f"{ENV}={os.environ.get(ENV)!r}: expected one of {', '.join(CHOICES)}")
-    if wanted == "exec" or not hasattr(os, "pidfd_open") or not hasattr(os, "fork"):
+    if wanted == "exec" or not _pidfd_works():
         return "exec"
     loop = asyncio.get_running_loop()
     if not isinstance(loop, asyncio.BaseEventLoop) or type(loop).__module__.startswith("uvloop"):
         return "exec"
+    if wanted == "auto" and threading.active_count() > 1:
+        return "exec"  # a lock another thread holds at the fork would stay held in the child
     return "fork"
+
+
+@functools.cache
+def _pidfd_works() -> bool:
+    """os.fork and os.pidfd_open both there, and the kernel (Linux ≥ 5.3) gives a pidfd."""
+    if not hasattr(os, "fork") or not hasattr(os, "pidfd_open"):
+        return False
+    try:
+        os.close(os.pidfd_open(os.getpid()))
+    except OSError:
+        return False
+    return True
 
 
 def sitl_program() -> list[str]:

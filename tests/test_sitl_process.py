@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import threading
 from pathlib import Path
 
 import pytest
@@ -46,12 +47,31 @@ def test_fork_is_the_default_in_asyncio_and_exec_can_be_asked_for(monkeypatch: p
         return sitl_process.how_to_start()
 
     monkeypatch.delenv(sitl_process.ENV, raising=False)
-    assert asyncio.run(how()) == "fork"
+    assert asyncio.run(how()) == (
+        "fork" if threading.active_count() == 1 else "exec"
+    )  # a test worker's threads
     monkeypatch.setenv(sitl_process.ENV, "EXEC")
     assert asyncio.run(how()) == "exec"
     monkeypatch.setenv(sitl_process.ENV, "spawn")
-    with pytest.raises(ValueError, match="AUTOPILOT_SITL_START='spawn': expected one of fork, exec"):
+    with pytest.raises(ValueError, match="AUTOPILOT_SITL_START='spawn': expected one of auto, fork, exec"):
         asyncio.run(how())
+
+
+def test_auto_execs_beside_another_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    async def how() -> str:
+        return sitl_process.how_to_start()
+
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        monkeypatch.delenv(sitl_process.ENV, raising=False)
+        assert asyncio.run(how()) == "exec"
+        monkeypatch.setenv(sitl_process.ENV, "fork")
+        assert asyncio.run(how()) == "fork"
+    finally:
+        release.set()
+        other.join()
 
 
 def test_a_bad_start_method_is_a_sitl_error_not_a_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -87,7 +107,7 @@ def test_a_forked_sitl_keeps_none_of_the_parents_descriptors(monkeypatch: pytest
     """Serving (the SITL lives until stop), with a ground-station socket open in the parent: the
     child has /dev/null on stdin and stdout, a pipe on stderr, its pty slave, and nothing of the
     parent's (the pty master, the socket, the parent's event loop)."""
-    monkeypatch.delenv(sitl_process.ENV, raising=False)
+    monkeypatch.setenv(sitl_process.ENV, "fork")
     config = load_vehicle("leonard")
     run = SimRun(vehicle_path=config.path, lockstep=False, speed=1.0)
     seen: dict[str, dict[int, tuple[str, tuple[int, int]]]] = {}
