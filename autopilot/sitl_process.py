@@ -196,11 +196,19 @@ async def start_sitl(command: Sequence[str], how: str | None = None) -> SitlProc
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()  # or the child would write the parent's buffered output a second time
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:
+        os.close(read_fd)
+        os.close(write_fd)
+        raise
     if pid == 0:
         _run_in_child(list(command[len(prefix) :]), write_fd)  # never returns
     os.close(write_fd)
     return _ForkedProcess(pid, read_fd)
+
+
+_kept: list[object] = []
 
 
 def _run_in_child(args: list[str], stderr_fd: int) -> None:
@@ -220,7 +228,9 @@ def _run_in_child(args: list[str], stderr_fd: int) -> None:
         os.dup2(devnull, 1)
         os.dup2(stderr_fd, 2)
         os.closerange(3, _max_fd())
-        # fresh text streams on fds 0-2: the parent's may be anything (pytest's capture, a file)
+        # fresh text streams on fds 0-2: the parent's may be anything (pytest's capture, a file);
+        # the old ones are kept referenced, so that none is finalised onto a reused fd
+        _kept.extend((sys.stdin, sys.stdout, sys.stderr))
         sys.stdin = open(0, encoding="utf-8", closefd=False)
         sys.stdout = open(1, "w", encoding="utf-8", closefd=False)
         sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", buffering=1, closefd=False)
