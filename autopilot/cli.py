@@ -112,11 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser(
         "sim",
         help="fly the built-in SITL over a real pseudo-terminal",
-        description="Spawn autopilot-sitl on the slave end of a pseudo-terminal pair and fly it through "
-        "the same bridge code `autopilot run` uses on a serial port: by default the paper's reference "
-        "mission in real time, with a progress line and the performance table. --serve flies nothing "
-        "and waits for a ground station. State (parameters, the accepted mission) is a fresh "
-        "temporary folder unless --state-dir is given.",
+        description="Start autopilot-sitl (its own process) on the slave end of a pseudo-terminal "
+        "pair and fly it through the same bridge code `autopilot run` uses on a serial port: by "
+        "default the paper's reference mission in real time, with a progress line and the "
+        "performance table. --serve flies nothing and waits for a ground station. State "
+        "(parameters, the accepted mission) is a fresh temporary folder unless --state-dir is given.",
     )
     sim.add_argument(
         "--vehicle", default="leonard", metavar="FILE", help="what the autopilot believes (default: leonard)"

@@ -111,7 +111,8 @@ async def fly_sim(
     on_vehicle: Callable[[Vehicle], None] | None = None,
     security: GcsSecurity | None = None,
 ) -> SimResult:
-    """Spawn the SITL on a pty and fly; thrusters neutral and the SITL stopped at the end.
+    """Start the SITL on a pty (``autopilot.sitl_process``) and fly; thrusters neutral and the
+    SITL stopped at the end.
 
     ``serve``: fly nothing, wait disarmed for a ground station until ``stop``. Without a
     ``state_dir`` (``sim`` and ``scenario`` without ``--state-dir``) parameters and missions come
