@@ -86,42 +86,42 @@ autopilot:
   # 1 cm above the CG, weaker gains let a payload 3 cm off centre tilt it 17-67 deg, and a
   # yaw push roll it over.
   # x and y: untuned starting points (held only with a position source). tau in N / N*m, earth frame.
-  rac:  # autopilot tune, 2026-12-21: docs/tuning.md
+  rac:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 5.827, Gamma: 1768, sigma0: 7.284, mu: 0.002194, gamma: 0.15, lambda_min: 3.079, beta: 9.741, Lambda_max: 215.7, delta: 0.015, epsilon: 0}
     roll:  {Lambda0: 8.7, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 8.7, beta: 6, Lambda_max: 17.4, delta: 0.015, epsilon: 0}
     pitch: {Lambda0: 4.79, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 4.79, beta: 6, Lambda_max: 9.58, delta: 0.015, epsilon: 0}
     yaw:   {Lambda0: 31.58, Gamma: 155.2, sigma0: 0.3569, mu: 0.1012, gamma: 0.05, lambda_min: 26.77, beta: 9.964, Lambda_max: 31.58, delta: 0.015, epsilon: 0}
-  raci:  # autopilot tune, 2026-12-21: docs/tuning.md
-    x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
-    y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0}
-    z:     {Lambda0: 257.1, Gamma: 7950, sigma0: 3.267, mu: 0.006162, gamma: 0.15, lambda_min: 129.9, beta: 8.908, Lambda_max: 509.1, delta: 0.015, epsilon: 0, Gamma_b: 2192, bias_max: 159.6, leak: 0.3845}
-    roll:  {Lambda0: 8.7, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 8.7, beta: 6, Lambda_max: 17.4, delta: 0.015, epsilon: 0, Gamma_b: 3.132, bias_max: 34.8, leak: 0.2}
-    pitch: {Lambda0: 4.79, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 4.79, beta: 6, Lambda_max: 9.58, delta: 0.015, epsilon: 0, Gamma_b: 1.724, bias_max: 19.16, leak: 0.2}
-    yaw:   {Lambda0: 25.99, Gamma: 257.2, sigma0: 0.7998, mu: 0.008505, gamma: 0.05, lambda_min: 20.42, beta: 3.938, Lambda_max: 25.99, delta: 0.015, epsilon: 0, Gamma_b: 41.27, bias_max: 30.14, leak: 0.1554}
-  pid:  # autopilot tune, 2026-12-21: docs/tuning.md
+  raci:  # autopilot tune, 2026-12-22: docs/tuning.md
+    x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0, sigma_fast: 0, Gamma_fast: 0}
+    y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0, Gamma_b: 0, bias_max: 0, leak: 0, sigma_fast: 0, Gamma_fast: 0}
+    z:     {Lambda0: 257.1, Gamma: 7950, sigma0: 3.267, mu: 0.006162, gamma: 0.15, lambda_min: 129.9, beta: 8.908, Lambda_max: 509.1, delta: 0.015, epsilon: 0, Gamma_b: 2192, bias_max: 159.6, leak: 0.3845, sigma_fast: 2, Gamma_fast: 79.82}
+    roll:  {Lambda0: 8.7, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 8.7, beta: 6, Lambda_max: 17.4, delta: 0.015, epsilon: 0, Gamma_b: 3.132, bias_max: 34.8, leak: 0.2, sigma_fast: 0, Gamma_fast: 0}
+    pitch: {Lambda0: 4.79, Gamma: 5, sigma0: 0.54, mu: 0.01, gamma: 0.05, lambda_min: 4.79, beta: 6, Lambda_max: 9.58, delta: 0.015, epsilon: 0, Gamma_b: 1.724, bias_max: 19.16, leak: 0.2, sigma_fast: 0, Gamma_fast: 0}
+    yaw:   {Lambda0: 16.7, Gamma: 280.6, sigma0: 0.4282, mu: 0.001432, gamma: 0.05, lambda_min: 11.71, beta: 2.813, Lambda_max: 44.91, delta: 0.015, epsilon: 0, Gamma_b: 26.82, bias_max: 30.14, leak: 0.4304, sigma_fast: 3.25, Gamma_fast: 151.2}
+  pid:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     z:     {kp: 13162, ki: 16621, kd: 1531, i_max: 16.3}
     roll:  {kp: 28.19, ki: 18.79, kd: 4.698, i_max: 15.45}
     pitch: {kp: 15.52, ki: 10.35, kd: 2.587, i_max: 8.507}
     yaw:   {kp: 107.6, ki: 167.7, kd: 14.98, i_max: 0.7932}
-  npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
+  npdgb:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     y:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     z:     {kp: 14464, kd: 2400, sat_p: 92.98, sat_d: 135.1}
     roll:  {kp: 28.19, kd: 4.698, sat_p: 17.4, sat_d: 17.4}
     pitch: {kp: 15.52, kd: 2.587, sat_p: 9.58, sat_d: 9.58}
     yaw:   {kp: 85.74, kd: 139.2, sat_p: 58.31, sat_d: 11.08}
-  smc:  # autopilot tune, 2026-12-21: docs/tuning.md
+  smc:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
     z:     {K: 142.5, beta: 9.039, sigma0: 10.56}
     roll:  {K: 17.4, beta: 6, sigma0: 0.27}
     pitch: {K: 9.58, beta: 6, sigma0: 0.27}
     yaw:   {K: 36.49, beta: 7.994, sigma0: 0.4679}
-  ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
+  ardusub:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
     z:     {pos_p: 7.173, accel_max: 1, vel_p: 25.88, vel_i: 0.09508, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.5351, acc_i: 0.01127, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 159.6}

@@ -1,4 +1,4 @@
-  ardusub:  # autopilot tune, 2026-12-21: docs/tuning.md
+  ardusub:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
     y:     {pos_p: 1, accel_max: 1, vel_p: 1, vel_i: 0.5, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.05, acc_i: 0, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 112.9}
     z:     {pos_p: 7.173, accel_max: 1, vel_p: 25.88, vel_i: 0.09508, vel_d: 0, vel_imax: 10, vel_flt_t_hz: 0, vel_flt_e_hz: 5, vel_flt_d_hz: 5, acc_p: 0.5351, acc_i: 0.01127, acc_d: 0, acc_imax: 0.1, acc_flt_e_hz: 20, acc_flt_d_hz: 0, authority: 159.6}

@@ -1,4 +1,4 @@
-  npdgb:  # autopilot tune, 2026-12-21: docs/tuning.md
+  npdgb:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     y:     {kp: 20, kd: 15, sat_p: 20, sat_d: 20}
     z:     {kp: 14464, kd: 2400, sat_p: 92.98, sat_d: 135.1}

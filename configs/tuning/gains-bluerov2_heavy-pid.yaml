@@ -1,4 +1,4 @@
-  pid:  # autopilot tune, 2026-12-21: docs/tuning.md
+  pid:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     y:     {kp: 20, ki: 1, kd: 15, i_max: 5}
     z:     {kp: 13162, ki: 16621, kd: 1531, i_max: 16.3}

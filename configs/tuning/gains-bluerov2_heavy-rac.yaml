@@ -1,4 +1,4 @@
-  rac:  # autopilot tune, 2026-12-21: docs/tuning.md
+  rac:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     y:     {Lambda0: 1, Gamma: 100, sigma0: 3, mu: 0.01, gamma: 0.15, lambda_min: 1.5, beta: 1, Lambda_max: 40, delta: 0.015, epsilon: 0}
     z:     {Lambda0: 5.827, Gamma: 1768, sigma0: 7.284, mu: 0.002194, gamma: 0.15, lambda_min: 3.079, beta: 9.741, Lambda_max: 215.7, delta: 0.015, epsilon: 0}

@@ -1,4 +1,4 @@
-  smc:  # autopilot tune, 2026-12-21: docs/tuning.md
+  smc:  # autopilot tune, 2026-12-22: docs/tuning.md
     x:     {K: 10, beta: 1, sigma0: 3}
     y:     {K: 10, beta: 1, sigma0: 3}
     z:     {K: 142.5, beta: 9.039, sigma0: 10.56}
