@@ -21,7 +21,8 @@ CASES = [
     ("bench_estimation.py", ["--samples", "200", "--repeats", "1"], "p99"),
     ("bench_link.py", ["--n", "200"], "p99"),
     ("bench_plant.py", ["--samples", "20", "--repeats", "1"], "p99"),
-    ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "real-time factor"),
+    # its SITL child found (a forked one by its name): the table has the SITL's CPU row
+    ("bench_lockstep.py", ["--runs", "1", "--scenario", "paper-reference"], "CPU SITL process [s]"),
     ("bench_latency.py", ["--samples", "20", "--rate-hz", "100", "--rate-hz", "0"], "ratio p50"),
     ("bench_memory.py", ["--runs", "1", "--serve-s", "1", "--hour-s", "5", "--warmup-s", "2"], "growth over"),
     ("bench_link_rate.py", ["--seconds", "1", "--scenario-s", "2"], "true depth RMSE"),
