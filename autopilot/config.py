@@ -375,15 +375,15 @@ class _Reader:
         path: str | Path,
         data: object,
         key: str = "",
-        errors: list[ConfigError] | None = None,
         *,
+        errors: list[ConfigError],
         phantom: bool = False,
     ) -> None:
         self.path = str(path)
         self.key = key
         self.errors = errors
-        """None: the first problem raises. A list: problems are collected in it and reading
-        goes on with a stand-in value (:func:`load_vehicle` reports them all at once)."""
+        """Every problem of the file so far, shared by its readers: reading goes on past one with
+        a stand-in value, and :func:`load_vehicle` reports them all at once."""
         self.phantom = phantom
         """A section that is missing or not a mapping: its own keys are not reported missing."""
         if not isinstance(data, Mapping):
@@ -395,14 +395,12 @@ class _Reader:
         self.children: list[_Reader] = []
 
     def fail(self, error: ConfigError) -> None:
-        """Raise ``error``, or collect it and go on (see ``errors``)."""
-        if self.errors is None:
-            raise error
+        """Collect ``error`` and go on (see ``errors``)."""
         self.errors.append(error)
 
     def mark(self) -> int:
         """A point to ask :meth:`clean_since` about."""
-        return len(self.errors) if self.errors is not None else 0
+        return len(self.errors)
 
     def clean(self) -> bool:
         """No problem collected in the whole file yet: checks across sections may run."""
@@ -411,7 +409,7 @@ class _Reader:
     def clean_since(self, mark: int) -> bool:
         """No problem collected since ``mark`` and no stand-in read: a check across the keys
         read since then sees the file's own values."""
-        return not self.phantom and (self.errors is None or len(self.errors) == mark)
+        return not self.phantom and len(self.errors) == mark
 
     def _k(self, name: str) -> str:
         return f"{self.key}.{name}" if self.key else name
@@ -422,7 +420,7 @@ class _Reader:
 
     def child(self, data: object, key: str) -> _Reader:
         """A reader for a nested mapping (a list entry, an axis), checked with this one."""
-        reader = _Reader(self.path, data, key, self.errors, phantom=self.phantom)
+        reader = _Reader(self.path, data, key, errors=self.errors, phantom=self.phantom)
         self.children.append(reader)
         return reader
 
@@ -451,8 +449,8 @@ class _Reader:
         return name in self.data
 
     def raw(self, name: str, default: object = ...) -> Any:
-        """The value of ``name``, else ``default``; missing without one: :data:`_MISSING`
-        (after collecting the problem) or ConfigError."""
+        """The value of ``name``, else ``default``; missing without one: :data:`_MISSING`, the
+        problem collected."""
         self.known.add(name)
         if name not in self.data:
             if default is ...:
@@ -471,7 +469,7 @@ class _Reader:
     def sub(self, name: str, default: object = ...) -> _Reader:
         value = self.raw(name, default)
         if value is _MISSING:
-            reader = _Reader(self.path, {}, self._k(name), self.errors, phantom=True)
+            reader = _Reader(self.path, {}, self._k(name), errors=self.errors, phantom=True)
             self.children.append(reader)
             return reader
         return self.child(value, self._k(name))
@@ -495,11 +493,12 @@ class _Reader:
 
     def integer(self, name: str, default: int | None = None, *, lo: int, hi: int) -> int:
         value = self.raw(name, ... if default is None else default)
+        stand_in = lo if default is None else default
         if value is _MISSING:
-            return lo if default is None else default
+            return stand_in
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             self.fail(ConfigError(self.path, self._k(name), f"an integer in [{lo}, {hi}]", value))
-            return lo if default is None else default
+            return stand_in
         return value
 
     def boolean(self, name: str, default: bool) -> bool:
@@ -511,12 +510,9 @@ class _Reader:
 
     def string(self, name: str, default: str | None = None) -> str:
         value = self.raw(name, ... if default is None else default)
-        if value is _MISSING:
-            return default or "?"
-        if not isinstance(value, str) or not value:
+        if value is not _MISSING and not (isinstance(value, str) and value):
             self.fail(ConfigError(self.path, self._k(name), "a non-empty string", value))
-            return default or "?"
-        return value
+        return value if isinstance(value, str) and value else default or "?"
 
     def vector(
         self, name: str, n: int, default: Sequence[float] | None = None, *, lo: float | None = None
@@ -631,15 +627,11 @@ def _thrusters(r: _Reader) -> ThrusterConfig:
     lo = pwm_r.number("min_us", lo=500, hi=2500)
     hi = pwm_r.number("max_us", lo=500, hi=2500)
     neutral = pwm_r.number("neutral_us", lo=500, hi=2500)
+    if pwm_r.clean_since(mark) and not lo < neutral < hi:
+        order = f"min_us < neutral_us < max_us ({lo} .. {hi})"
+        pwm_r.fail(ConfigError(r.path, pwm_r._k("neutral_us"), order, neutral))
     if not pwm_r.clean_since(mark):
         lo, hi, neutral = 1100.0, 1900.0, 1500.0  # stand-ins for what the curve below checks against
-    elif not lo < neutral < hi:
-        pwm_r.fail(
-            ConfigError(
-                r.path, pwm_r._k("neutral_us"), f"min_us < neutral_us < max_us ({lo} .. {hi})", neutral
-            )
-        )
-        lo, hi, neutral = 1100.0, 1900.0, 1500.0
     c = r.sub("curve")
     curve = ThrustCurveConfig(
         max_forward_n=c.number("max_forward_n", lo=0, lo_open=True),
@@ -767,13 +759,22 @@ def _plant(r: _Reader, thrusters: ThrusterConfig) -> PlantConfig:
 def _per_axis(r: _Reader, name: str, build: Any) -> dict[str, Any]:
     sec = r.sub(name, {})
     out: dict[str, Any] = {}
-    for axis in sec.data:
-        if axis not in AXES:
-            sec.allow(str(axis))  # reported here, not again as an unknown key
-            sec.fail(ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis))
-            continue
+    for axis in _axes_of(sec):
         out[axis] = build(sec.sub(axis))
     return out
+
+
+def _axes_of(sec: _Reader) -> list[str]:
+    """The keys of a per-axis section that are axes; each other one is a problem, told here
+    (not again as an unknown key)."""
+    axes = []
+    for axis in sec.data:
+        if axis in AXES:
+            axes.append(str(axis))
+        else:
+            sec.allow(str(axis))
+            sec.fail(ConfigError(sec.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis))
+    return axes
 
 
 def _rac(a: _Reader) -> RacAxisParams:
@@ -842,11 +843,7 @@ def _ardusub(r: _Reader, thrusters: ThrusterConfig) -> dict[str, ArdusubAxisPara
     sec = r.sub("ardusub", {})
     names = [f.name for f in fields(ArdusubAxisParams)]
     out: dict[str, ArdusubAxisParams] = {}
-    for axis in sec.data:
-        if axis not in AXES:
-            sec.allow(str(axis))
-            sec.fail(ConfigError(r.path, sec._k(str(axis)), f"one of the axes {', '.join(AXES)}", axis))
-            continue
+    for axis in _axes_of(sec):
         raw = sec.data[axis]
         a = sec.child({} if raw is None else raw, sec._k(str(axis)))  # "z:" alone: all defaults
         sec.allow(str(axis))

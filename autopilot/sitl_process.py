@@ -49,9 +49,8 @@ CRASH_STATUS = 70
 class SitlProcess:
     """The running SITL: its exit status, signals, and what it wrote on stderr."""
 
-    def __init__(self, how: str) -> None:
-        self.how = how
-        self.pid = -1
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
         self.returncode: int | None = None
 
     async def wait(self) -> int:
@@ -70,9 +69,8 @@ class SitlProcess:
 
 class _ExecProcess(SitlProcess):
     def __init__(self, proc: asyncio.subprocess.Process) -> None:
-        super().__init__("exec")
+        super().__init__(proc.pid)
         self._proc = proc
-        self.pid = proc.pid
 
     async def wait(self) -> int:
         code = await self._proc.wait()
@@ -91,8 +89,7 @@ class _ExecProcess(SitlProcess):
 
 class _ForkedProcess(SitlProcess):
     def __init__(self, pid: int, stderr_fd: int) -> None:
-        super().__init__("fork")
-        self.pid = pid
+        super().__init__(pid)
         self._loop = asyncio.get_running_loop()
         self._exited = self._loop.create_future()
         self._pidfd = os.pidfd_open(pid)
@@ -153,8 +150,8 @@ def how_to_start() -> str:
     if wanted == "exec" or not _pidfd_works():
         return "exec"
     loop = asyncio.get_running_loop()
-    if not isinstance(loop, asyncio.BaseEventLoop) or type(loop).__module__.startswith("uvloop"):
-        return "exec"
+    if not isinstance(loop, asyncio.BaseEventLoop):
+        return "exec"  # uvloop's (not an asyncio.BaseEventLoop)
     if wanted == "auto" and threading.active_count() > 1:
         return "exec"  # a lock another thread holds at the fork would stay held in the child
     return "fork"

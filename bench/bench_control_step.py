@@ -58,7 +58,7 @@ def load_for_this_code() -> object:
 
     import yaml
 
-    from autopilot.config import UnknownKeyError, load_vehicle
+    from autopilot.config import ConfigError, UnknownKeyError, load_vehicle
 
     data = yaml.safe_load(VEHICLE_FILE.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,14 +67,19 @@ def load_for_this_code() -> object:
             path.write_text(yaml.safe_dump(data), encoding="utf-8")
             try:
                 return load_vehicle(str(path))
-            except UnknownKeyError as exc:
-                *parents, leaf = exc.key.split(".")
-                node = data
-                for k in parents:
-                    node = node[k]
-                if leaf not in node:
+            except ConfigError as exc:
+                # an older tree tells one unknown key per reading, this one all (ConfigErrors)
+                problems = getattr(exc, "errors", (exc,))
+                if not all(isinstance(e, UnknownKeyError) for e in problems):
                     raise
-                del node[leaf]
+                for e in problems:
+                    *parents, leaf = e.key.split(".")
+                    node = data
+                    for k in parents:
+                        node = node[k]
+                    if leaf not in node:
+                        raise
+                    del node[leaf]
     raise RuntimeError(f"{VEHICLE_FILE}: too many keys this code does not know")
 
 
